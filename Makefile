@@ -1,0 +1,35 @@
+# Two commands do all the set-up: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+export RERUN_ANALYTICS := 0
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: demo test lint bench eval clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/hsmc demo
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+bench: $(STAMP)
+	$(VENV)/bin/hsmc bench
+
+eval: $(STAMP)
+	for s in translate5 translate-rotate-3x2 translate-continuous; do \
+		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --steps 60000; done
+
+clean:
+	rm -rf $(VENV) build *.egg-info recordings/demo.*

@@ -1,0 +1,1 @@
+"""Pure numpy/scipy core: no zenoh, rerun, mcap, clocks, threads or files."""

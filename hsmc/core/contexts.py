@@ -1,0 +1,144 @@
+"""Per-context predictive models and their refinement by EM over the window.
+
+A context is a Markov chain over prototype states. The stream is modelled as a sticky
+switching process: at each (duplicate-free) transition the agent stays in its context
+with probability 1 - s and moves by that context's P(next | current), or with
+probability s the world switches and the new state is drawn from the new context's
+occupancy. The spectral partition only seeds the models; EM over the window then
+explains the cross-context transitions at every switch by the switch term, instead of
+letting them pollute the contexts (the reason the paper's partition caps its accuracy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .recursion import backward, forward
+
+__all__ = ["ContextModels", "fit_models", "estimate_models", "posteriors"]
+
+
+@dataclass(frozen=True)
+class ContextModels:
+    """Frozen per-context models. ``trans[i, j, c]`` = P(j | i, c), ``entry[j, c]`` =
+    P(state j | switch into c), ``weights[c]`` = P(switch lands in c), ``switch`` = s."""
+
+    trans: np.ndarray  # (P, P, k)
+    entry: np.ndarray  # (P, k)
+    weights: np.ndarray  # (k,)
+    switch: float
+
+    @property
+    def n_contexts(self) -> int:
+        return self.trans.shape[2]
+
+    @property
+    def n_states(self) -> int:
+        return self.trans.shape[0]
+
+    def factors(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stay and switch likelihood factors (T, k) of the transitions prev -> cur."""
+        stay = (1.0 - self.switch) * self.trans[prev, cur]
+        sw = self.switch * self.weights * self.entry[cur]
+        return stay, sw
+
+
+def estimate_models(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    stay_resp: np.ndarray,
+    occ_resp: np.ndarray,
+    n_states: int,
+    *,
+    switch: float,
+    weights: np.ndarray,
+    trans_prior: float,
+    entry_prior: float,
+) -> ContextModels:
+    """M-step: smoothed models from (soft) assignments of the window's transitions.
+
+    ``stay_resp[t, c]``: weight of transition t as a within-c move; ``occ_resp[t, c]``:
+    weight of state cur[t] being in c. Rows back off to the context's occupancy, which
+    backs off to the global occupancy, so sparse early windows stay well defined.
+    """
+    p, k = n_states, stay_resp.shape[1]
+    glob = np.bincount(cur, minlength=p).astype(float) + 1.0
+    glob /= glob.sum()
+    occ = np.stack([np.bincount(cur, occ_resp[:, c], minlength=p) for c in range(k)], axis=1)
+    entry = (occ + entry_prior * glob[:, None]) / (occ.sum(0) + entry_prior)
+    flat = prev * p + cur
+    counts = np.stack(
+        [np.bincount(flat, stay_resp[:, c], minlength=p * p) for c in range(k)], axis=1
+    ).reshape(p, p, k)
+    # Back-off row i to entry excluding i itself (the sequence has no self-transitions).
+    back = np.broadcast_to(entry[None, :, :], (p, p, k)).copy()
+    idx = np.arange(p)
+    back[idx, idx, :] = 0.0
+    back /= back.sum(axis=1, keepdims=True)
+    rows = counts.sum(axis=1, keepdims=True)
+    trans = (counts + trans_prior * back) / (rows + trans_prior)
+    w = np.asarray(weights, dtype=float)
+    return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch))
+
+
+def posteriors(models: ContextModels, prev: np.ndarray, cur: np.ndarray, alpha0=None):
+    """E-step: smoothed posteriors (T, k), the within-context share of each, and the
+    total log-likelihood (nats) of the window under the switching model."""
+    stay, sw = models.factors(prev, cur)
+    k = models.n_contexts
+    a0 = np.full(k, 1.0 / k) if alpha0 is None else alpha0
+    alpha, logz = forward(stay, sw, a0)
+    beta = backward(stay, sw)
+    gamma = alpha * beta
+    gamma /= gamma.sum(axis=1, keepdims=True)
+    prior = np.vstack([a0[None, :], alpha[:-1]])
+    s_part = stay * prior
+    denom = s_part + sw
+    stay_share = np.divide(s_part, denom, out=np.zeros_like(denom), where=denom > 0)
+    return gamma, stay_share, float(logz.sum())
+
+
+def fit_models(
+    prev: np.ndarray,
+    cur: np.ndarray,
+    labels: np.ndarray,
+    n_states: int,
+    *,
+    n_iter: int = 8,
+    switch: float = 0.1,
+    trans_prior: float = 1.0,
+    entry_prior: float = 1.0,
+    tol: float = 1e-4,
+) -> tuple[ContextModels, np.ndarray, float]:
+    """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
+
+    Returns the models, the final smoothed posteriors and the log-likelihood per
+    transition (nats).
+    """
+    k = int(labels.max()) + 1
+    resp = np.zeros((len(cur), k))
+    known = labels >= 0
+    resp[known, labels[known]] = 1.0
+    resp[~known] = 1.0 / k
+    stay_resp, occ = resp, resp
+    weights = resp.sum(0) + 1.0
+    ll_old = -np.inf
+    ll = -np.inf
+    for _ in range(n_iter):
+        models = estimate_models(
+            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
+            trans_prior=trans_prior, entry_prior=entry_prior,
+        )
+        gamma, share, ll = posteriors(models, prev, cur)
+        ll /= max(len(cur), 1)
+        stay_resp = gamma * share
+        occ = gamma
+        switched = gamma * (1.0 - share)
+        switch = float(np.clip(switched.sum() / max(len(cur), 1), 1e-3, 0.5))
+        weights = switched.sum(0) + 1.0
+        if ll - ll_old < tol:
+            break
+        ll_old = ll
+    return models, occ, ll

@@ -1,0 +1,113 @@
+"""Normalized linear recursions of the switching filter, fast in numpy.
+
+The context filter and its smoother are both recursions of the form
+
+    x_t = a_t * x_{t-1} + c_t * (d_t . x_{t-1})
+
+(a diagonal plus a rank-one update: "stay in a context" plus "switch from anywhere").
+A plain Python loop costs a few microseconds a step. For long sequences the run is cut
+into blocks: one vectorized sweep over all blocks at once builds each block's transfer
+matrix, a short loop chains the blocks, and a second vectorized sweep fills in every
+step. Work is O(T k^2) with only about 2 sqrt(T) Python-level iterations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["forward", "backward"]
+
+_LOOP_MAX = 48  # below this many steps the plain loop is faster
+
+
+def _loop(a, c, d, x0):
+    n, k = a.shape
+    out = np.empty((n, k))
+    logz = np.empty(n)
+    x = x0
+    for t in range(n):
+        y = a[t] * x + c[t] * (d[t] @ x)
+        s = y.sum()
+        if not s > 0:
+            raise FloatingPointError("recursion underflow: every context has zero likelihood")
+        x = y / s
+        out[t] = x
+        logz[t] = np.log(s)
+    return out, logz
+
+
+def _blocked(a, c, d, x0):
+    n, k = a.shape
+    length = max(8, int(np.sqrt(n)))
+    nb = -(-n // length)
+    pad = nb * length - n
+    if pad:  # identity steps: a = 1, c = 0
+        a = np.vstack([a, np.ones((pad, k))])
+        c = np.vstack([c, np.zeros((pad, k))])
+        d = np.vstack([d, np.zeros((pad, k))])
+    a = a.reshape(nb, length, k)
+    c = c.reshape(nb, length, k)
+    d = d.reshape(nb, length, k)
+    # Sweep 1: transfer matrices P_b = M_L ... M_1 of every block (rescaled each step).
+    p = np.broadcast_to(np.eye(k), (nb, k, k)).copy()
+    for t in range(length):
+        p = a[:, t, :, None] * p + c[:, t, :, None] * (d[:, t, None, :] @ p)
+        p /= p.max(axis=(1, 2), keepdims=True)
+    # Chain the blocks: the starting vector of each block.
+    starts = np.empty((nb, k))
+    x = x0
+    for b in range(nb):
+        starts[b] = x
+        y = p[b] @ x
+        x = y / y.sum()
+    # Sweep 2: every step of every block from its starting vector.
+    out = np.empty((nb, length, k))
+    logz = np.empty((nb, length))
+    x = starts
+    for t in range(length):
+        y = a[:, t] * x + c[:, t] * np.einsum("bk,bk->b", d[:, t], x)[:, None]
+        s = y.sum(axis=1)
+        if not np.all(s > 0):
+            raise FloatingPointError("recursion underflow: every context has zero likelihood")
+        x = y / s[:, None]
+        out[:, t] = x
+        logz[:, t] = np.log(s)
+    return out.reshape(-1, k)[:n], logz.reshape(-1)[:n]
+
+
+def _run(a, c, d, x0):
+    if len(a) <= _LOOP_MAX:
+        return _loop(a, c, d, x0)
+    return _blocked(a, c, d, x0)
+
+
+def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray):
+    """Filter x_t = stay_t * x_{t-1} + switch_t * sum(x_{t-1}).
+
+    ``stay`` and ``switch`` are (T, k) likelihood factors, ``alpha0`` the normalized
+    prior. Returns the normalized posteriors (T, k) and the log normalizers (T,), whose
+    values are log P(observation_t | observations before t).
+    """
+    stay = np.asarray(stay, dtype=float)
+    ones = np.ones_like(stay)
+    return _run(stay, np.asarray(switch, dtype=float), ones, np.asarray(alpha0, dtype=float))
+
+
+def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
+    """Smoother messages for :func:`forward`'s model, each normalized to sum 1.
+
+    Returns beta (T, k) with beta[t] proportional to P(observations after t | context_t).
+    """
+    stay = np.asarray(stay, dtype=float)
+    n, k = stay.shape
+    if n == 0:
+        return np.empty((0, k))
+    # beta_{t-1} = stay_t * beta_t + 1 * (switch_t . beta_t), run in reverse time.
+    a = stay[::-1][:-1]
+    d = np.asarray(switch, dtype=float)[::-1][:-1]
+    c = np.ones_like(a)
+    start = np.full(k, 1.0 / k)
+    if len(a) == 0:
+        return start[None, :]
+    rev, _ = _run(a, c, d, start)
+    return np.vstack([rev[::-1], start[None, :]])

@@ -1,0 +1,38 @@
+"""Plain data records that cross module boundaries: what a sample batch and a truth batch
+are, independent of how they travel (zenoh, MCAP, in-process)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SampleBatch", "TruthBatch"]
+
+
+@dataclass(frozen=True)
+class SampleBatch:
+    """n sensorimotor samples of one agent: seq (n,) int64, t (n,) float64 seconds,
+    motor (n, dm) and sensor (n, ds) float64."""
+
+    seq: np.ndarray
+    t: np.ndarray
+    motor: np.ndarray
+    sensor: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.seq)
+
+
+@dataclass(frozen=True)
+class TruthBatch:
+    """The simulator's ground truth for n steps: configuration index (-1 if continuous),
+    wall distance d and wall normal angle phi."""
+
+    seq: np.ndarray
+    config: np.ndarray
+    d: np.ndarray
+    phi: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.seq)
