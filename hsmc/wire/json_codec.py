@@ -1,0 +1,159 @@
+"""The plain JSON form of the wire contract (``application/json``), so that any zenoh client,
+in any language and with no hsmc code, can feed the learner and read its estimates.
+
+A message is either one sample (``{"seq": 7, "t": 0.07, "motor": [0.12], "sensor": [1.93]}``)
+or a batch, where every field is a list with one entry per sample. The single form is
+recognised by a scalar ``seq``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["loads", "samples_fields", "truth_fields", "estimates_json", "estimates_fields"]
+
+
+def loads(payload: bytes) -> dict[str, Any]:
+    """Parse a JSON object; ValueError (short reason) for anything else."""
+    try:
+        obj = json.loads(bytes(payload))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"bad JSON: {exc.msg if hasattr(exc, 'msg') else exc}") from None
+    if not isinstance(obj, dict):
+        raise ValueError("bad JSON: expected an object")
+    return obj
+
+
+def _get(obj: dict[str, Any], name: str) -> Any:
+    if name not in obj:
+        raise ValueError(f"missing field {name!r}")
+    return obj[name]
+
+
+def _rows(value: Any, name: str, n: int, single: bool) -> np.ndarray:
+    """A vector field as an (n, dim) float array: a number or list per sample."""
+    try:
+        if single:
+            arr = np.atleast_1d(np.asarray(value, dtype=np.float64))[None, :]
+        else:
+            if not isinstance(value, list):
+                raise ValueError
+            arr = np.asarray(value, dtype=np.float64)
+            if arr.ndim == 1:
+                arr = arr[:, None]
+    except (TypeError, ValueError):
+        raise ValueError(f"field {name!r}: expected numbers") from None
+    if arr.ndim != 2:
+        raise ValueError(f"field {name!r}: expected one flat vector per sample")
+    if arr.shape[0] != n:
+        raise ValueError(f"field {name!r}: {arr.shape[0]} entries for {n} samples")
+    return arr
+
+
+def _column(value: Any, name: str, dtype: type, single: bool) -> np.ndarray:
+    try:
+        if single:
+            if isinstance(value, list | dict | str | bool) or value is None:
+                raise TypeError
+            return np.asarray([value], dtype=dtype)
+        if not isinstance(value, list) or any(
+            isinstance(v, list | dict | str | bool) or v is None for v in value
+        ):
+            raise TypeError
+        return np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError, OverflowError):
+        kind = "a number" if single else "a list of numbers"
+        raise ValueError(f"field {name!r}: expected {kind}") from None
+
+
+def _seq(obj: dict[str, Any]) -> tuple[np.ndarray, bool]:
+    raw = _get(obj, "seq")
+    single = not isinstance(raw, list)
+    seq_f = _column(raw, "seq", np.float64, single)
+    if not np.all(np.isfinite(seq_f)) or np.any(seq_f != np.round(seq_f)):
+        raise ValueError("field 'seq': expected integers")
+    return seq_f.astype(np.int64), single
+
+
+def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(seq, t, motor, sensor) from a JSON sample message (not yet range-checked)."""
+    obj = loads(payload)
+    seq, single = _seq(obj)
+    t = _column(_get(obj, "t"), "t", np.float64, single)
+    if len(t) != len(seq):
+        raise ValueError(f"field 't': {len(t)} entries for {len(seq)} samples")
+    motor = _rows(_get(obj, "motor"), "motor", len(seq), single)
+    sensor = _rows(_get(obj, "sensor"), "sensor", len(seq), single)
+    return seq, t, motor, sensor
+
+
+def truth_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(seq, config, d, phi) from a JSON truth message."""
+    obj = loads(payload)
+    seq, single = _seq(obj)
+    cols = [_column(_get(obj, k), k, np.float64, single) for k in ("config", "d", "phi")]
+    for k, c in zip(("config", "d", "phi"), cols, strict=True):
+        if len(c) != len(seq):
+            raise ValueError(f"field {k!r}: {len(c)} entries for {len(seq)} samples")
+    if not np.all(np.isfinite(cols[0])):
+        raise ValueError("field 'config': expected integers")
+    return seq, cols[0].astype(np.int64), cols[1], cols[2]
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def estimates_json(
+    seq: np.ndarray,
+    t: np.ndarray,
+    states: np.ndarray,
+    contexts: np.ndarray,
+    context_ids: np.ndarray,
+    posterior: np.ndarray,
+    surprise: np.ndarray,
+    single: bool,
+) -> bytes:
+    """The JSON estimate message; ``single`` gives the one-sample form."""
+    ids = [str(int(c)) for c in context_ids]
+    post = [dict(zip(ids, map(float, row), strict=True)) for row in np.asarray(posterior)]
+    obj = {
+        "seq": np.asarray(seq).tolist(),
+        "t": [_finite(x) for x in np.asarray(t, dtype=float).tolist()],
+        "state": np.asarray(states).tolist(),
+        "contexts": np.asarray(contexts).tolist(),
+        "posterior": post,
+        "surprise": [_finite(x) for x in np.asarray(surprise, dtype=float).tolist()],
+    }
+    if single and len(obj["seq"]) == 1:
+        obj = {k: v[0] for k, v in obj.items()}
+    return json.dumps(obj, separators=(",", ":")).encode()
+
+
+def estimates_fields(payload: bytes) -> dict[str, Any]:
+    """Arrays from a JSON estimate message (single or batch)."""
+    obj = loads(payload)
+    seq, single = _seq(obj)
+    wrap = (lambda v: [v]) if single else (lambda v: v)
+    post = wrap(_get(obj, "posterior"))
+    ids = sorted({int(k) for row in post for k in row})
+    col = {c: j for j, c in enumerate(ids)}
+    p = np.zeros((len(post), len(ids)))
+    for i, row in enumerate(post):
+        for k, v in row.items():
+            p[i, col[int(k)]] = v
+    contexts = np.asarray(wrap(_get(obj, "contexts")), dtype=np.int64).reshape(len(seq), -1)
+    surprise = [np.nan if v is None else v for v in wrap(_get(obj, "surprise"))]
+    return {
+        "seq": seq,
+        "t": np.asarray([np.nan if v is None else v for v in wrap(_get(obj, "t"))], dtype=float),
+        "state": np.asarray(wrap(_get(obj, "state")), dtype=np.int64),
+        "contexts": contexts,
+        "context_ids": np.asarray(ids, dtype=np.int64),
+        "posterior": p,
+        "surprise": np.asarray(surprise, dtype=float),
+    }
