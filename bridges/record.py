@@ -1,0 +1,123 @@
+"""``hsmc record``: zenoh -> MCAP for any key expression, keeping payloads and encodings.
+
+Like ``ros2 bag record``: every sample becomes one MCAP message on the channel of its key
+(topic ``/<key>``, zenoh key and encoding in the channel metadata), so ``hsmc replay`` is
+its exact inverse. Samples are taken from a FIFO channel subscriber (never a callback: the
+writer may block on disk, and callback subscribers hang the interpreter if left open).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+from . import add_zenoh_args, zenoh_config
+
+__all__ = ["register", "run", "record"]
+
+log = logging.getLogger("hsmc.record")
+
+
+def record(
+    session: Any,
+    keys: list[str],
+    output: str,
+    *,
+    max_duration: float | None = None,
+    max_messages: int | None = None,
+    stop: threading.Event | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> int:
+    """Record ``keys`` from an open zenoh session into ``output``; returns messages written.
+    Stops at ``max_duration`` seconds, ``max_messages`` messages, or when ``stop`` is set."""
+    from hsmc.sinks.mcap_sink import McapWriter, hsmc_version
+
+    stop = stop or threading.Event()
+    writer = McapWriter(output)
+    subs = []
+    n = 0
+    try:
+        writer.add_metadata(
+            "hsmc.record", {"hsmc_version": hsmc_version(), "keys": keys, **(metadata or {})}
+        )
+        subs = [session.declare_subscriber(k) for k in keys]
+        log.info("recording %s -> %s", ", ".join(keys), output)
+        deadline = None if max_duration is None else time.monotonic() + max_duration
+        while not stop.is_set():
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            got = False
+            for sub in subs:
+                sample = sub.try_recv()
+                while sample is not None:
+                    got = True
+                    writer.write(
+                        str(sample.key_expr),
+                        sample.payload.to_bytes(),
+                        str(sample.encoding),
+                        time.time_ns(),
+                    )
+                    n += 1
+                    if max_messages is not None and n >= max_messages:
+                        stop.set()
+                        break
+                    sample = sub.try_recv()
+            if not got:
+                time.sleep(0.0005)
+    finally:
+        for sub in subs:
+            sub.undeclare()
+        writer.finish()
+    return n
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``hsmc record`` command."""
+    import zenoh
+
+    try:
+        conf = zenoh_config(args)
+    except (ValueError, OSError, zenoh.ZError) as exc:
+        print(f"hsmc record: bad zenoh configuration: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        session = zenoh.open(conf)
+    except zenoh.ZError as exc:
+        print(f"hsmc record: cannot open zenoh session: {exc}", file=sys.stderr)
+        return 1
+    try:
+        n = record(
+            session,
+            args.key or ["hsmc/**"],
+            args.output,
+            max_duration=args.max_duration,
+            max_messages=args.max_messages,
+            stop=stop,
+        )
+    except OSError as exc:
+        print(f"hsmc record: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        session.close()
+    print(f"recorded {n} messages into {args.output}", file=sys.stderr)
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``hsmc record``."""
+    p = subparsers.add_parser("record", help="record zenoh traffic into an MCAP file")
+    p.add_argument("-k", "--key", action="append", metavar="KEYEXPR",
+                   help="key expression to record (repeatable; default hsmc/**)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.mcap")
+    p.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--max-messages", type=int, metavar="N", help="stop after N messages")
+    add_zenoh_args(p)
+    p.set_defaults(func=run)

@@ -1,0 +1,1 @@
+"""Reading hsmc MCAP recordings back: the offline source, ``hsmc mcap`` and ``hsmc score``."""

@@ -1,0 +1,97 @@
+"""Iterate an MCAP recording as the zenoh traffic it captured.
+
+Why a separate module: ``hsmc learn --input``, ``hsmc replay`` and ``hsmc score`` all need
+the same thing -- (key, payload, encoding, log time) in log-time order -- and the same
+one-line error on a damaged file, instead of three different tracebacks from the reader.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+__all__ = ["iter_mcap", "channel_key", "channel_encoding", "open_summary", "McapFileError"]
+
+
+class McapFileError(ValueError):
+    """A missing, corrupt or truncated MCAP file (the message is one line)."""
+
+
+_JSON = "application/json"
+
+
+def channel_key(channel: Any) -> str:
+    """The zenoh key of an MCAP channel: its metadata, else the topic without the slash."""
+    return channel.metadata.get("zenoh_key") or channel.topic.lstrip("/")
+
+
+def channel_encoding(channel: Any, schema: Any | None = None) -> str:
+    """The zenoh encoding of an MCAP channel: its metadata, else derived from the MCAP
+    message encoding (and schema name for protobuf)."""
+    enc = channel.metadata.get("zenoh_encoding")
+    if enc:
+        return enc
+    if channel.message_encoding == "json":
+        return _JSON
+    if channel.message_encoding == "protobuf":
+        return "application/protobuf" + (f";{schema.name}" if schema is not None else "")
+    return channel.message_encoding or "application/octet-stream"
+
+
+def _fail(path: str, exc: BaseException | str) -> McapFileError:
+    why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return McapFileError(
+        f"{path}: corrupt or truncated MCAP file ({why}); "
+        f"'hsmc mcap recover {path} OUT.mcap' may rescue its complete chunks"
+    )
+
+
+def open_summary(path: str) -> tuple[Any, Any]:
+    """(open file, reader) after checking that the file exists and has a summary section."""
+    from mcap.reader import make_reader
+
+    if not os.path.isfile(path):
+        raise McapFileError(f"{path}: no such file")
+    f = open(path, "rb")  # noqa: SIM115 (caller closes)
+    try:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+    except Exception as exc:  # the mcap package raises many unrelated types
+        f.close()
+        raise _fail(path, exc) from None
+    if summary is None:
+        f.close()
+        raise _fail(path, "no summary section")
+    return f, reader
+
+
+def iter_mcap(
+    path: str, topics: Iterable[str] | None = None, start_time: int | None = None
+) -> Iterator[tuple[str, bytes, str, int]]:
+    """Yield ``(zenoh key, payload, zenoh encoding, log_time_ns)`` in log-time order.
+
+    ``topics`` filters on MCAP topics (``/hsmc/a/samples``) or zenoh keys; ``start_time``
+    skips messages logged before it. Raises :class:`McapFileError` (a ``ValueError`` with a
+    one-line message) on a missing, truncated or corrupt file, possibly after yielding the
+    messages before the damage.
+    """
+    f, reader = open_summary(path)
+    wanted = None if topics is None else {"/" + t.lstrip("/") for t in topics}
+    cache: dict[int, tuple[str, str]] = {}
+    try:
+        with f:
+            for schema, channel, message in reader.iter_messages(
+                topics=sorted(wanted) if wanted is not None else None,
+                start_time=start_time,
+                log_time_order=True,
+            ):
+                ke = cache.get(channel.id)
+                if ke is None:
+                    ke = (channel_key(channel), channel_encoding(channel, schema))
+                    cache[channel.id] = ke
+                yield ke[0], message.data, ke[1], message.log_time
+    except McapFileError:
+        raise
+    except Exception as exc:
+        raise _fail(path, exc) from None

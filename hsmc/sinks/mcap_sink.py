@@ -1,0 +1,237 @@
+"""MCAP recording of an hsmc run, and the writer helper shared with ``bridges/record.py``.
+
+Why MCAP: one self-describing file that Foxglove, the ``mcap`` readers and rerun's MCAP
+importer all decode, and that ``hsmc replay`` turns back into the exact zenoh traffic.
+So each channel is one zenoh key (topic = ``/`` + key), carries the zenoh key and encoding
+in its metadata, and protobuf channels embed the schema (a ``FileDescriptorSet``).
+
+Crash safety: chunks are zstd-compressed and closed (``Writer.flush``) about once a
+second, so a SIGKILLed writer loses at most the last second; ``hsmc mcap recover``
+rebuilds an index-less file from its complete chunks.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from typing import IO, TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..core.learner import Estimate, Learner
+    from ..types import SampleBatch, TruthBatch
+
+__all__ = ["McapWriter", "McapSink", "mcap_encoding", "schema_name_for"]
+
+log = logging.getLogger(__name__)
+
+
+def hsmc_version() -> str:
+    """The package version (works also when ``hsmc`` resolves as a namespace package)."""
+    try:
+        from .. import __version__
+
+        return str(__version__)
+    except ImportError:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("hsmc")
+        except PackageNotFoundError:
+            return "unknown"
+
+# last key segment -> protobuf message of the wire contract
+SCHEMA_BY_SUFFIX = {
+    "samples": "hsmc.SampleBatch",
+    "truth": "hsmc.TruthBatch",
+    "estimates": "hsmc.EstimateBatch",
+    "events": "hsmc.Event",
+}
+META_KEY = "zenoh_key"
+META_ENCODING = "zenoh_encoding"
+
+
+def mcap_encoding(zenoh_encoding: str) -> str:
+    """The MCAP message encoding for a zenoh encoding string (``application/protobuf;X``
+    -> ``protobuf``, JSON -> ``json``, anything else kept verbatim)."""
+    base = zenoh_encoding.split(";", 1)[0].strip().lower()
+    if base in ("application/protobuf", "protobuf"):
+        return "protobuf"
+    if base in ("application/json", "text/json", "json"):
+        return "json"
+    return zenoh_encoding
+
+
+def schema_name_for(key: str, zenoh_encoding: str) -> str | None:
+    """The protobuf full name of a protobuf channel: the encoding's schema suffix if it has
+    one, else the wire contract's message for the key's last segment."""
+    if mcap_encoding(zenoh_encoding) != "protobuf":
+        return None
+    if ";" in zenoh_encoding:
+        name = zenoh_encoding.split(";", 1)[1].strip()
+        if name:
+            return name
+    return SCHEMA_BY_SUFFIX.get(key.rstrip("/").rsplit("/", 1)[-1])
+
+
+def _schema_data(full_name: str) -> bytes | None:
+    try:
+        from ..wire import file_descriptor_set
+
+        return file_descriptor_set(full_name)
+    except (ImportError, ValueError, KeyError):
+        return None
+
+
+class McapWriter:
+    """Thread-safe MCAP writer keyed by (zenoh key, encoding): registers schemas and
+    channels on first use, flushes a chunk every ``flush_every`` seconds."""
+
+    def __init__(self, path: str, *, flush_every: float = 1.0, profile: str = "hsmc") -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = path
+        self._file: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in finish)
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile=profile, library=f"hsmc {hsmc_version()}")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple[str, str], int] = {}
+        self._seq: dict[int, int] = {}
+        self._lock = threading.Lock()
+        self._flush_every = flush_every
+        self._last_flush = time.monotonic()
+        self._finished = False
+        self._dirty = False
+        self.count = 0
+        # a quiet stream must still reach disk within about a second
+        self._stop = threading.Event()
+        self._timer = threading.Thread(target=self._flush_loop, name="mcap-flush", daemon=True)
+        self._timer.start()
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self._flush_every):
+            with self._lock:
+                if self._dirty and not self._finished:
+                    self._writer.flush()
+                    self._dirty = False
+                    self._last_flush = time.monotonic()
+
+    def add_metadata(self, name: str, data: dict[str, Any]) -> None:
+        """A metadata record; values that are not strings are stored as JSON."""
+        flat = {k: v if isinstance(v, str) else json.dumps(v, default=str) for k, v in data.items()}
+        with self._lock:
+            self._writer.add_metadata(name, flat)
+
+    def _channel(self, key: str, encoding: str) -> int:
+        ch = self._channels.get((key, encoding))
+        if ch is not None:
+            return ch
+        schema_id = 0
+        name = schema_name_for(key, encoding)
+        if name is not None:
+            if name not in self._schemas:
+                data = _schema_data(name)
+                self._schemas[name] = (
+                    self._writer.register_schema(name, "protobuf", data) if data else 0
+                )
+            schema_id = self._schemas[name]
+        msg_enc = mcap_encoding(encoding)
+        if msg_enc == "protobuf" and not schema_id:
+            msg_enc = encoding  # protobuf without a known schema: raw bytes
+        ch = self._writer.register_channel(
+            "/" + key.lstrip("/"), msg_enc, schema_id, {META_KEY: key, META_ENCODING: encoding}
+        )
+        self._channels[(key, encoding)] = ch
+        return ch
+
+    def write(
+        self, key: str, payload: bytes, encoding: str, log_time_ns: int, publish_time_ns: int = 0
+    ) -> None:
+        """Append one message (``publish_time_ns`` defaults to the log time)."""
+        with self._lock:
+            if self._finished:
+                return
+            ch = self._channel(key, encoding)
+            seq = self._seq.get(ch, 0)
+            self._seq[ch] = seq + 1
+            self._writer.add_message(
+                ch, int(log_time_ns), bytes(payload), int(publish_time_ns or log_time_ns), seq
+            )
+            self.count += 1
+            self._dirty = True
+            now = time.monotonic()
+            if now - self._last_flush >= self._flush_every:
+                self._writer.flush()
+                self._dirty = False
+                self._last_flush = now
+
+    def flush(self) -> None:
+        """Close the open chunk so it survives a crash."""
+        with self._lock:
+            if not self._finished:
+                self._writer.flush()
+                self._dirty = False
+                self._last_flush = time.monotonic()
+
+    def finish(self) -> None:
+        """Write the summary and close the file (idempotent)."""
+        self._stop.set()
+        with self._lock:
+            if self._finished:
+                return
+            self._finished = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+
+class McapSink:
+    """A :class:`~hsmc.sinks.base.Sink` writing the run's zenoh traffic to MCAP.
+
+    Samples, truth and estimates are stored as the payloads that travelled (so replay is
+    byte-exact); events, which reach a sink as dicts, are encoded as ``hsmc.Event``.
+    ``metadata`` (config, seed, scenario, ...) goes into a ``hsmc.run`` metadata record.
+    """
+
+    def __init__(self, path: str, metadata: dict[str, Any] | None = None) -> None:
+        self._w = McapWriter(path)
+        self._w.add_metadata("hsmc.run", {"hsmc_version": hsmc_version(), **(metadata or {})})
+        self._closed = False
+
+    def _now(self) -> int:
+        return time.time_ns()
+
+    def on_samples(self, agent: str, batch: SampleBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
+        self._w.write(f"hsmc/{agent}/samples", payload, encoding, self._now())
+
+    def on_truth(self, agent: str, truth: TruthBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
+        self._w.write(f"hsmc/{agent}/truth", payload, encoding, self._now())
+
+    def on_estimates(  # noqa: D102
+        self, agent: str, batch: SampleBatch, est: Estimate, payload: bytes, encoding: str
+    ) -> None:
+        self._w.write(f"hsmc/{agent}/estimates", payload, encoding, self._now())
+
+    def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
+        try:
+            from ..wire import PROTOBUF_ENCODING, encode_event
+
+            payload, enc = encode_event(event, PROTOBUF_ENCODING), PROTOBUF_ENCODING
+        except ImportError:
+            payload, enc = json.dumps(event, default=str).encode(), "application/json"
+        self._w.write(f"hsmc/{agent}/events", payload, enc, self._now())
+
+    def on_recluster(self, agent: str, learner: Learner) -> None:  # noqa: D102
+        self._w.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk (also done automatically about once a second)."""
+        self._w.flush()
+
+    def close(self) -> None:  # noqa: D102
+        if not self._closed:
+            self._closed = True
+            self._w.finish()
+            log.info("wrote %d messages to %s", self._w.count, self._w.path)
