@@ -1,0 +1,131 @@
+"""Pieces shared by ``hsmc learn`` and ``hsmc demo``: learner options, learner creation, and
+the optional rerun / MCAP sinks (imported lazily, so a missing recording module only
+disables the flag that needs it)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import uuid
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+__all__ = [
+    "add_learner_args",
+    "learner_config",
+    "LearnerPool",
+    "build_sinks",
+    "SinkUnavailable",
+]
+
+log = logging.getLogger(__name__)
+
+
+class SinkUnavailable(RuntimeError):
+    """A recording flag was given but its sink module is not available."""
+
+
+def add_learner_args(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("learner")
+    g.add_argument(
+        "--set",
+        dest="learner_set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="set a LearnerConfig field (VALUE parsed as JSON when possible), repeatable",
+    )
+    g.add_argument(
+        "--no-background",
+        action="store_true",
+        help="re-cluster inline instead of on a background thread (same estimates, slower)",
+    )
+
+
+def learner_config(items: list[str]) -> Any:
+    """A ``LearnerConfig`` from ``FIELD=VALUE`` strings; ValueError names a bad field."""
+    from .. import LearnerConfig
+
+    kwargs: dict[str, Any] = {}
+    names = (
+        {f.name for f in dataclasses.fields(LearnerConfig)}
+        if dataclasses.is_dataclass(LearnerConfig)
+        else None
+    )
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected FIELD=VALUE")
+        if names is not None and key not in names:
+            raise ValueError(f"--set: unknown learner field {key!r}; known: {sorted(names)}")
+        try:
+            kwargs[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            kwargs[key] = raw
+    try:
+        return LearnerConfig(**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"--set: {exc}") from None
+
+
+class LearnerPool:
+    """Creates and loads learners sharing one background re-clustering thread.
+
+    The library makes re-clusterings take effect at a deterministic transition count, so
+    using the executor changes speed, never estimates.
+    """
+
+    def __init__(self, config: Any, background: bool = True) -> None:
+        self.config = config
+        self.executor = (
+            ThreadPoolExecutor(1, thread_name_prefix="recluster") if background else None
+        )
+
+    def new(self, agent: str = "") -> Any:
+        from .. import Learner
+
+        if self.executor is None:
+            return Learner(self.config)
+        return Learner(self.config, executor=self.executor)
+
+    def load(self, path: str) -> Any:
+        from .. import Learner
+
+        learner = Learner.load(path)
+        if self.executor is not None and hasattr(learner, "executor"):
+            learner.executor = self.executor
+        return learner
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+def build_sinks(
+    rrd: str | None,
+    mcap: str | None,
+    rerun_connect: str | None = None,
+    metadata: dict[str, Any] | None = None,
+    run_id: str | None = None,
+) -> list[Any]:
+    """The sinks requested by ``--rrd`` / ``--rerun-connect`` / ``--mcap``."""
+    sinks: list[Any] = []
+    run_id = run_id or uuid.uuid4().hex[:12]
+    if rrd or rerun_connect:
+        try:
+            from ..sinks.rerun_sink import RerunSink
+        except ModuleNotFoundError as exc:
+            raise SinkUnavailable(f"--rrd/--rerun-connect need rerun support ({exc})") from None
+        sinks.append(RerunSink(rrd, rerun_connect, app_id="hsmc", run_id=run_id))
+    if mcap:
+        try:
+            from ..sinks.mcap_sink import McapSink
+        except ModuleNotFoundError as exc:
+            for s in sinks:
+                s.close()
+            raise SinkUnavailable(f"--mcap needs MCAP support ({exc})") from None
+        sinks.append(McapSink(mcap, metadata={"run_id": run_id, **(metadata or {})}))
+    return sinks

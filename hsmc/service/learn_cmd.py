@@ -1,0 +1,219 @@
+"""``hsmc learn``: the learner service over zenoh, or offline from an MCAP recording
+(``--input FILE.mcap``, no zenoh) through the very same processing step."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from typing import Any
+
+from .common import LearnerPool, SinkUnavailable, add_learner_args, build_sinks, learner_config
+from .zconfig import ConfigError, StopFlag, add_zenoh_args, open_session
+
+__all__ = ["register", "run", "run_offline"]
+
+log = logging.getLogger("hsmc.learn")
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "learn",
+        help="the learner service (zenoh), or offline from an MCAP file",
+        description="Learn from hsmc/<agent>/samples and publish hsmc/<agent>/estimates and "
+        "events; answer hsmc/<agent>/model. One learner per agent, created on its first "
+        "sample. With --input, learn offline from an MCAP recording (no zenoh).",
+    )
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--agent", metavar="ID", help="serve this agent only")
+    who.add_argument(
+        "--agents",
+        metavar="PATTERN",
+        default="*",
+        help="zenoh key-expression chunk of the agents to serve (default '*': all)",
+    )
+    p.add_argument("--input", metavar="FILE.mcap", help="learn offline from a recording")
+    p.add_argument("--rrd", metavar="PATH", help="write a rerun recording")
+    p.add_argument("--rerun-connect", metavar="URL", help="stream to a live rerun viewer")
+    p.add_argument("--mcap", metavar="PATH", help="record samples, estimates and events")
+    p.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory")
+    p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    p.add_argument(
+        "--checkpoint-every",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="seconds between periodic checkpoints (default 30)",
+    )
+    p.add_argument("--max-samples", type=int, metavar="N", help="stop after N samples")
+    p.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--idle-exit",
+        type=float,
+        metavar="S",
+        help="stop after S seconds without input (once input has started)",
+    )
+    p.add_argument(
+        "--queue",
+        type=int,
+        default=1024,
+        metavar="N",
+        help="bounded queue of messages between zenoh and the learner (default 1024)",
+    )
+    p.add_argument(
+        "--record-truth",
+        action="store_true",
+        help="also pass hsmc/<agent>/truth to the sinks (recording only; never learned)",
+    )
+    p.add_argument("--name", help="instance name for the liveliness token")
+    add_learner_args(p)
+    add_zenoh_args(p)
+    p.set_defaults(func=run)
+
+
+def _agents_pattern(args: argparse.Namespace) -> str:
+    return args.agent if args.agent else args.agents
+
+
+def _matches(pattern: str, agent: str) -> bool:
+    import zenoh
+
+    return zenoh.KeyExpr(f"hsmc/{pattern}/x").intersects(zenoh.KeyExpr(f"hsmc/{agent}/x"))
+
+
+def run_offline(args: argparse.Namespace, pool: LearnerPool, sinks: list[Any]) -> dict[str, Any]:
+    """Feed an MCAP recording through the processing step: samples learned in log-time
+    order, truth forwarded to the sinks, everything else ignored."""
+    from .. import wire
+    from ..recording.source import iter_mcap
+    from .processor import AgentProcessor
+
+    pattern = _agents_pattern(args)
+    procs: dict[str, AgentProcessor] = {}
+    t0 = time.monotonic()
+    n = 0
+    try:
+        for key, payload, encoding, _t in iter_mcap(args.input):
+            parts = key.split("/")
+            if len(parts) < 3 or parts[0] != "hsmc" or parts[-1] not in ("samples", "truth"):
+                continue
+            agent = "/".join(parts[1:-1])
+            if not _matches(pattern, agent):
+                continue
+            if parts[-1] == "truth":
+                try:
+                    truth = wire.decode_truth(payload, encoding)
+                except ValueError as exc:
+                    log.warning("agent %s: bad truth message: %s", agent, exc)
+                    continue
+                for s in sinks:
+                    s.on_truth(agent, truth, payload, encoding)
+                continue
+            proc = procs.get(agent)
+            if proc is None:
+                proc = procs[agent] = AgentProcessor(agent, pool.new(agent), sinks)
+            res = proc.process(payload, encoding)
+            if res.batch is not None:
+                n += len(res.batch)
+            if args.max_samples is not None and n >= args.max_samples:
+                break
+    finally:
+        for s in sinks:
+            s.close()
+    elapsed = max(time.monotonic() - t0, 1e-9)
+    return {
+        "samples": n,
+        "seconds": round(elapsed, 3),
+        "agents": {
+            a: {"stream": p.counters.as_dict(), "model": p.learner.summary()}
+            for a, p in procs.items()
+        },
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``hsmc learn``; prints a JSON report on stdout at the end."""
+    from .learner_service import LearnerService
+
+    if args.resume and not args.checkpoint:
+        print("hsmc learn: --resume needs --checkpoint DIR", file=sys.stderr)
+        return 2
+    try:
+        pool = LearnerPool(learner_config(args.learner_set), background=not args.no_background)
+    except ValueError as exc:
+        print(f"hsmc learn: {exc}", file=sys.stderr)
+        return 2
+    stop = StopFlag().install()
+    try:
+        sinks = build_sinks(
+            args.rrd,
+            args.mcap,
+            args.rerun_connect,
+            metadata={"command": "learn", "config": " ".join(args.learner_set)},
+        )
+    except (SinkUnavailable, OSError, ValueError) as exc:
+        print(f"hsmc learn: {exc}", file=sys.stderr)
+        pool.close()
+        return 2
+    try:
+        if args.input:
+            try:
+                report = run_offline(args, pool, sinks)
+            except ValueError as exc:  # corrupt/truncated recording: one line, no traceback
+                print(f"hsmc learn: {exc}", file=sys.stderr)
+                return 1
+        else:
+            try:
+                session = open_session(args)
+            except ConfigError as exc:
+                for s in sinks:
+                    s.close()
+                print(f"hsmc learn: {exc}", file=sys.stderr)
+                return 2
+            try:
+                service = LearnerService(
+                    session,
+                    pool.new,
+                    pool.load,
+                    pattern=_agents_pattern(args),
+                    sinks=sinks,
+                    queue_size=args.queue,
+                    checkpoint=args.checkpoint,
+                    checkpoint_every=args.checkpoint_every,
+                    resume=args.resume,
+                    record_truth=args.record_truth,
+                    name=args.name,
+                )
+                service.start()
+                log.info("learning from hsmc/%s/samples", _agents_pattern(args))
+                report = service.run(
+                    stop,
+                    max_samples=args.max_samples,
+                    max_duration=args.max_duration,
+                    idle_exit=args.idle_exit,
+                    on_tick=_log_progress(),
+                )
+            except ValueError as exc:
+                print(f"hsmc learn: {exc}", file=sys.stderr)
+                return 2
+            finally:
+                session.close()
+    finally:
+        pool.close()
+    print(json.dumps(report), flush=True)
+    log.info("learned %d samples in %.1f s", report["samples"], report["seconds"])
+    return 0
+
+
+def _log_progress(every: float = 10.0) -> Any:
+    last = [time.monotonic()]
+
+    def tick(service: Any) -> None:
+        now = time.monotonic()
+        if now - last[0] >= every:
+            last[0] = now
+            log.info("%d samples, %d agent(s)", service.n_samples, len(service.processors))
+
+    return tick

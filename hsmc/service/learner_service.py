@@ -1,0 +1,308 @@
+"""The learner service on a zenoh session: one learner per agent, created on its first sample.
+
+Threading, and why: zenoh delivers samples on its own callback thread; the callback only
+copies the payload into a bounded queue (or counts a drop when the queue is full) so that
+zenoh's routing never waits on learning. All learning, publishing, query answering and
+checkpointing happen on the thread calling ``run`` -- the learners are never shared between
+threads, and a stop request (SIGINT/SIGTERM) is handled between two batches.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import queue
+import socket
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .. import wire
+from .checkpoint import load_checkpoint, save_checkpoint
+from .processor import AgentProcessor
+from .zconfig import StopFlag
+
+__all__ = ["LearnerService", "agent_of"]
+
+log = logging.getLogger(__name__)
+
+DRAIN_SECONDS = 2.0  # at shutdown, queued messages are still learned for at most this long
+
+
+def agent_of(key: str, suffix: str) -> str:
+    """``hsmc/<agent>/<suffix>`` -> ``<agent>``."""
+    return key[len("hsmc/") : -(len(suffix) + 1)]
+
+
+class LearnerService:
+    """Subscribe to ``hsmc/<pattern>/samples``, publish estimates and events, answer model
+    queries, hold liveliness tokens, checkpoint; see ``run``."""
+
+    def __init__(
+        self,
+        session: Any,
+        learner_factory: Callable[[str], Any],
+        learner_loader: Callable[[str], Any] | None = None,
+        *,
+        pattern: str = "*",
+        sinks: Sequence[Any] = (),
+        queue_size: int = 1024,
+        checkpoint: str | None = None,
+        checkpoint_every: float = 30.0,
+        resume: bool = False,
+        record_truth: bool = False,
+        name: str | None = None,
+    ) -> None:
+        self.session = session
+        self.learner_factory = learner_factory
+        self.learner_loader = learner_loader
+        self.pattern = pattern
+        self.sinks = list(sinks)
+        self.checkpoint = checkpoint
+        self.checkpoint_every = checkpoint_every
+        self.record_truth = record_truth
+        self.name = name or f"{socket.gethostname()}-{os.getpid()}"
+        self.processors: dict[str, AgentProcessor] = {}
+        self._q: queue.Queue[tuple[str, str, bytes, str]] = queue.Queue(maxsize=queue_size)
+        self._drops: dict[str, int] = {}
+        self._drops_lock = threading.Lock()
+        self._pubs: dict[str, tuple[Any, Any, Any]] = {}  # agent -> (estimates, events, token)
+        self._entities: list[Any] = []
+        self._subs: list[Any] = []
+        self.started = time.monotonic()
+        self.last_message = 0.0
+        if resume:
+            self._resume()
+
+    # -- setup ---------------------------------------------------------------------------
+    def _resume(self) -> None:
+        if not self.checkpoint or self.learner_loader is None:
+            raise ValueError("--resume needs --checkpoint")
+        try:
+            entries = load_checkpoint(self.checkpoint)
+        except ValueError as exc:
+            if "no checkpoint" in str(exc):
+                log.warning("%s; starting fresh", exc)
+                return
+            raise
+        for agent, (path, state) in entries.items():
+            proc = AgentProcessor(agent, self.learner_loader(path), self.sinks)
+            proc.restore_stream_state(state)
+            self.processors[agent] = proc
+            log.info(
+                "resumed agent %s at %d samples (last seq %s)",
+                agent,
+                proc.learner.n_samples,
+                proc.last_seq,
+            )
+
+    def start(self) -> None:
+        """Declare the subscriber(s), the model queryable and the liveliness token."""
+        import zenoh
+
+        self._subs.append(
+            self.session.declare_subscriber(f"hsmc/{self.pattern}/samples", self._on_samples)
+        )
+        if self.record_truth:
+            self._subs.append(
+                self.session.declare_subscriber(f"hsmc/{self.pattern}/truth", self._on_truth)
+            )
+        # a channel (not a callback) queryable: queries are answered on our thread
+        self._queryable = self.session.declare_queryable(
+            f"hsmc/{self.pattern}/model", zenoh.handlers.FifoChannel(64)
+        )
+        self._entities.append(self._queryable)
+        self._entities.append(
+            self.session.liveliness().declare_token(f"hsmc/_alive/learner/{self.name}")
+        )
+        for agent in self.processors:
+            self._declare_agent(agent)
+
+    def _enqueue(self, kind: str, sample: Any) -> None:
+        key = str(sample.key_expr)
+        try:
+            self._q.put_nowait((kind, key, sample.payload.to_bytes(), str(sample.encoding)))
+        except queue.Full:
+            agent = agent_of(key, kind)
+            with self._drops_lock:
+                self._drops[agent] = self._drops.get(agent, 0) + 1
+
+    def _on_samples(self, sample: Any) -> None:  # zenoh thread: copy and hand over only
+        self._enqueue("samples", sample)
+
+    def _on_truth(self, sample: Any) -> None:
+        self._enqueue("truth", sample)
+
+    def _declare_agent(self, agent: str) -> None:
+        import zenoh
+
+        block = zenoh.CongestionControl.BLOCK
+        est = self.session.declare_publisher(f"hsmc/{agent}/estimates", congestion_control=block)
+        ev = self.session.declare_publisher(
+            f"hsmc/{agent}/events", congestion_control=block, encoding=wire.JSON_ENCODING
+        )
+        token = self.session.liveliness().declare_token(f"hsmc/{agent}/alive/learner")
+        self._pubs[agent] = (est, ev, token)
+
+    def processor(self, agent: str) -> AgentProcessor:
+        proc = self.processors.get(agent)
+        if proc is None:
+            proc = AgentProcessor(agent, self.learner_factory(agent), self.sinks)
+            self.processors[agent] = proc
+            log.info("new agent %s", agent)
+        if agent not in self._pubs:
+            self._declare_agent(agent)
+        return proc
+
+    # -- the loop ------------------------------------------------------------------------
+    def _publish_events(self, agent: str, events: list[dict[str, Any]]) -> None:
+        pub = self._pubs[agent][1]
+        for ev in events:
+            pub.put(wire.encode_event(ev, wire.JSON_ENCODING))
+
+    def handle(self, kind: str, key: str, payload: bytes, encoding: str) -> int:
+        """Process one queued message; returns the number of samples learned."""
+        self.last_message = time.monotonic()
+        agent = agent_of(key, kind)
+        proc = self.processor(agent)
+        if kind == "truth":
+            try:
+                truth = wire.decode_truth(payload, encoding)
+            except ValueError as exc:
+                log.warning("agent %s: bad truth message: %s", agent, exc)
+                return 0
+            for s in self.sinks:
+                s.on_truth(agent, truth, payload, encoding)
+            return 0
+        res = proc.process(payload, encoding)
+        if res.batch is not None:
+            self._pubs[agent][0].put(res.payload, encoding=res.encoding)
+        if res.events:
+            self._publish_events(agent, res.events)
+        return 0 if res.batch is None else len(res.batch)
+
+    def _flush_drops(self) -> None:
+        with self._drops_lock:
+            drops, self._drops = self._drops, {}
+        for agent, n in drops.items():
+            proc = self.processor(agent)
+            self._publish_events(agent, [proc.report_dropped(n)])
+
+    def _answer_queries(self) -> None:
+        import zenoh
+
+        while (query := self._queryable.try_recv()) is not None:
+            with query:
+                asked = query.key_expr
+                hits = [
+                    a for a in self.processors if asked.intersects(zenoh.KeyExpr(f"hsmc/{a}/model"))
+                ]
+                for agent in hits:
+                    query.reply(
+                        f"hsmc/{agent}/model",
+                        json.dumps(self.model(agent)),
+                        encoding=wire.JSON_ENCODING,
+                    )
+                if not hits:
+                    query.reply_err(f"no agent matches {asked}")
+
+    def model(self, agent: str) -> dict[str, Any]:
+        """The model snapshot summary answered on ``hsmc/<agent>/model``."""
+        proc = self.processors[agent]
+        return {"agent": agent, **proc.learner.summary(), "stream": proc.counters.as_dict()}
+
+    @property
+    def n_samples(self) -> int:
+        return sum(p.counters.samples for p in self.processors.values())
+
+    def save(self) -> None:
+        if self.checkpoint and self.processors:
+            save_checkpoint(self.checkpoint, self.processors)
+            log.info("checkpoint written to %s", self.checkpoint)
+
+    def run(
+        self,
+        stop: StopFlag,
+        *,
+        max_samples: int | None = None,
+        max_duration: float | None = None,
+        idle_exit: float | None = None,
+        on_tick: Callable[[LearnerService], None] | None = None,
+    ) -> dict[str, Any]:
+        """Serve until stopped (signal, ``max_samples``, ``max_duration``, or ``idle_exit``
+        seconds without input after the first message), then shut down cleanly."""
+        self.started = t_tick = t_ckpt = time.monotonic()
+        try:
+            while not stop.is_set():
+                try:
+                    item = self._q.get(timeout=0.02)
+                except queue.Empty:
+                    item = None
+                if item is not None:
+                    self.handle(*item)
+                now = time.monotonic()
+                if now - t_tick >= 0.25 or item is None:
+                    self._flush_drops()
+                    self._answer_queries()
+                    if on_tick is not None and now - t_tick >= 0.25:
+                        on_tick(self)
+                    t_tick = now
+                if self.checkpoint and now - t_ckpt >= self.checkpoint_every:
+                    self.save()
+                    t_ckpt = now
+                if max_samples is not None and self.n_samples >= max_samples:
+                    break
+                if max_duration is not None and now - self.started >= max_duration:
+                    break
+                if idle_exit and self.last_message and now - self.last_message >= idle_exit:
+                    break
+        finally:
+            self.shutdown()
+        return self.report()
+
+    def shutdown(self) -> None:
+        """Stop accepting, learn what is already queued (bounded), flush, checkpoint, close."""
+        for sub in self._subs:
+            sub.undeclare()
+        self._subs.clear()
+        deadline = time.monotonic() + DRAIN_SECONDS
+        while time.monotonic() < deadline:
+            try:
+                item = self._q.get_nowait()
+            except queue.Empty:
+                break
+            self.handle(*item)
+        left = self._q.qsize()
+        if left:
+            log.warning("shutdown: %d queued message(s) not learned", left)
+        self._flush_drops()
+        for s in self.sinks:
+            try:
+                s.close()
+            except Exception:  # a broken sink must not cost the checkpoint
+                log.exception("closing sink %r failed", s)
+        self.sinks.clear()
+        try:
+            self.save()
+        finally:
+            for est, ev, token in self._pubs.values():
+                est.undeclare()
+                ev.undeclare()
+                token.undeclare()
+            self._pubs.clear()
+            for ent in self._entities:
+                ent.undeclare()
+            self._entities.clear()
+
+    def report(self) -> dict[str, Any]:
+        elapsed = max(time.monotonic() - self.started, 1e-9)
+        return {
+            "samples": self.n_samples,
+            "seconds": round(elapsed, 3),
+            "agents": {
+                a: {"stream": p.counters.as_dict(), "model": p.learner.summary()}
+                for a, p in self.processors.items()
+            },
+        }

@@ -1,0 +1,54 @@
+"""``hsmc router``: a zenoh router (a Python session in router mode) for multi-machine use --
+one per site; robots, simulators and learners connect to it as peers or clients."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from typing import Any
+
+from .zconfig import ConfigError, StopFlag, add_zenoh_args, open_session
+
+__all__ = ["register", "run"]
+
+log = logging.getLogger("hsmc.router")
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "router",
+        help="a zenoh router for multi-machine deployments",
+        description="Run a zenoh router until SIGINT/SIGTERM. TLS, authentication and access "
+        "control come from a zenoh config file (-c FILE.json5).",
+    )
+    p.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
+    add_zenoh_args(p, default_mode="router")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    stop = StopFlag().install()
+    if not args.listen and not args.config and not args.cfg:
+        args.listen = ["tcp/0.0.0.0:7447"]
+    if args.mode is None and not args.config:
+        args.mode = "router"
+    try:
+        session = open_session(args)
+    except ConfigError as exc:
+        print(f"hsmc router: {exc}", file=sys.stderr)
+        return 2
+    try:
+        log.info(
+            "zenoh router %s listening on %s",
+            session.zid(),
+            ", ".join(args.listen) or "(config file endpoints)",
+        )
+        t0 = time.monotonic()
+        while not stop.wait(0.2):
+            if args.max_duration is not None and time.monotonic() - t0 >= args.max_duration:
+                break
+    finally:
+        session.close()
+    return 0

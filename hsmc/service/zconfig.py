@@ -1,0 +1,135 @@
+"""zenoh session options shared by every service command, spelled like zenoh's own example
+programs (``-m``, ``-e``, ``-l``, ``-c``, ``--no-multicast-scouting``, ``--cfg KEY:VALUE``) so
+that a zenoh user needs nothing new. ``ZENOH_CONFIG`` is honoured when ``-c`` is not given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import threading
+from typing import Any
+
+__all__ = ["add_zenoh_args", "make_config", "open_session", "StopFlag", "ConfigError"]
+
+log = logging.getLogger(__name__)
+
+
+class ConfigError(ValueError):
+    """A zenoh option the library refused (reported as a one-line error, exit 2)."""
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str = "peer") -> None:
+    """Add zenoh's standard session flags to ``parser``."""
+    g = parser.add_argument_group("zenoh session")
+    g.add_argument(
+        "-m",
+        "--mode",
+        choices=["peer", "client", "router"],
+        default=None,
+        help=f"zenoh session mode (default {default_mode}, or the config file's)",
+    )
+    g.add_argument(
+        "-e",
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)",
+    )
+    g.add_argument(
+        "-l",
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)",
+    )
+    g.add_argument("-c", "--config", metavar="FILE", help="zenoh config file (JSON5)")
+    g.add_argument(
+        "--no-multicast-scouting", action="store_true", help="disable multicast scouting"
+    )
+    g.add_argument(
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="KEY:VALUE",
+        help="any zenoh config entry, VALUE in JSON5, e.g. --cfg 'timestamping/enabled:true'",
+    )
+    parser.set_defaults(_zenoh_default_mode=default_mode)
+
+
+def make_config(args: argparse.Namespace) -> Any:
+    """A ``zenoh.Config`` from the parsed flags (file or ``ZENOH_CONFIG`` first, flags on top)."""
+    import zenoh
+
+    try:
+        if args.config:
+            conf = zenoh.Config.from_file(args.config)
+        elif os.environ.get(zenoh.Config.DEFAULT_CONFIG_PATH_ENV):
+            conf = zenoh.Config.from_env()
+        else:
+            conf = zenoh.Config()
+            conf.insert_json5("mode", json.dumps(args._zenoh_default_mode))
+        if args.mode:
+            conf.insert_json5("mode", json.dumps(args.mode))
+        if args.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(args.connect))
+        if args.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(args.listen))
+        if args.no_multicast_scouting:
+            conf.insert_json5("scouting/multicast/enabled", "false")
+        for item in args.cfg:
+            key, sep, value = item.partition(":")
+            if not sep:
+                raise ConfigError(f"--cfg {item!r}: expected KEY:VALUE")
+            conf.insert_json5(key, value)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"zenoh config: {exc}".split(" at /")[0]) from None
+    return conf
+
+
+def open_session(args: argparse.Namespace) -> Any:
+    """Open a zenoh session from the parsed flags."""
+    import zenoh
+
+    conf = make_config(args)
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"cannot open zenoh session: {exc}".split(" at /")[0]) from None
+
+
+class StopFlag:
+    """A stop request set by SIGINT/SIGTERM (or by code), waited on by the main loop.
+
+    Signals only set a flag: the actual shutdown (finish the batch, flush, checkpoint, close
+    zenoh) runs in normal code, so it never happens inside a signal handler.
+    """
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signal: int | None = None
+
+    def install(self) -> StopFlag:
+        """Route SIGINT/SIGTERM here (main thread only; a no-op elsewhere)."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, signum: int, _frame: object) -> None:
+        self.signal = signum
+        self.event.set()
+
+    def set(self) -> None:
+        self.event.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self.event.wait(timeout)
