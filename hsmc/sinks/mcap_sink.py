@@ -86,9 +86,12 @@ def _schema_data(full_name: str) -> bytes | None:
 
 class McapWriter:
     """Thread-safe MCAP writer keyed by (zenoh key, encoding): registers schemas and
-    channels on first use, flushes a chunk every ``flush_every`` seconds."""
+    channels on first use, flushes a chunk every ``flush_every`` seconds (``None``: only
+    at the 1 MiB chunk size, which makes the bytes reproducible for generated fixtures)."""
 
-    def __init__(self, path: str, *, flush_every: float = 1.0, profile: str = "hsmc") -> None:
+    def __init__(
+        self, path: str, *, flush_every: float | None = 1.0, profile: str = "hsmc"
+    ) -> None:
         from mcap.writer import CompressionType, Writer
 
         self.path = path
@@ -106,11 +109,11 @@ class McapWriter:
         self.count = 0
         # a quiet stream must still reach disk within about a second
         self._stop = threading.Event()
-        self._timer = threading.Thread(target=self._flush_loop, name="mcap-flush", daemon=True)
-        self._timer.start()
+        if flush_every is not None:
+            threading.Thread(target=self._flush_loop, name="mcap-flush", daemon=True).start()
 
     def _flush_loop(self) -> None:
-        while not self._stop.wait(self._flush_every):
+        while not self._stop.wait(self._flush_every or 1.0):
             with self._lock:
                 if self._dirty and not self._finished:
                     self._writer.flush()
@@ -161,7 +164,7 @@ class McapWriter:
             self.count += 1
             self._dirty = True
             now = time.monotonic()
-            if now - self._last_flush >= self._flush_every:
+            if self._flush_every is not None and now - self._last_flush >= self._flush_every:
                 self._writer.flush()
                 self._dirty = False
                 self._last_flush = now
