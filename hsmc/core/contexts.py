@@ -17,7 +17,7 @@ import numpy as np
 
 from .recursion import backward, forward
 
-__all__ = ["ContextModels", "fit_models", "estimate_models", "posteriors"]
+__all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,31 @@ class ContextModels:
         return stay, sw
 
 
+def _counts(prev, cur, stay_resp, occ_resp, p):
+    k = stay_resp.shape[1]
+    occ = np.stack([np.bincount(cur, occ_resp[:, c], minlength=p) for c in range(k)], axis=1)
+    flat = prev * p + cur
+    counts = np.stack(
+        [np.bincount(flat, stay_resp[:, c], minlength=p * p) for c in range(k)], axis=1
+    ).reshape(p, p, k)
+    glob = np.bincount(cur, minlength=p).astype(float) + 1.0
+    return counts, occ, glob / glob.sum()
+
+
+def _entry(occ, glob, entry_prior):
+    return (occ + entry_prior * glob[:, None]) / (occ.sum(0) + entry_prior)
+
+
+def _backoff(entry):
+    """Row i of the back-off: entry without i itself (the sequence has no self-moves)."""
+    p, k = entry.shape
+    back = np.broadcast_to(entry[None, :, :], (p, p, k)).copy()
+    idx = np.arange(p)
+    back[idx, idx, :] = 0.0
+    back /= back.sum(axis=1, keepdims=True)
+    return back
+
+
 def estimate_models(
     prev: np.ndarray,
     cur: np.ndarray,
@@ -63,31 +88,45 @@ def estimate_models(
     weight of state cur[t] being in c. Rows back off to the context's occupancy, which
     backs off to the global occupancy, so sparse early windows stay well defined.
     """
-    p, k = n_states, stay_resp.shape[1]
-    glob = np.bincount(cur, minlength=p).astype(float) + 1.0
-    glob /= glob.sum()
-    occ = np.stack([np.bincount(cur, occ_resp[:, c], minlength=p) for c in range(k)], axis=1)
-    entry = (occ + entry_prior * glob[:, None]) / (occ.sum(0) + entry_prior)
-    flat = prev * p + cur
-    counts = np.stack(
-        [np.bincount(flat, stay_resp[:, c], minlength=p * p) for c in range(k)], axis=1
-    ).reshape(p, p, k)
-    # Back-off row i to entry excluding i itself (the sequence has no self-transitions).
-    back = np.broadcast_to(entry[None, :, :], (p, p, k)).copy()
-    idx = np.arange(p)
-    back[idx, idx, :] = 0.0
-    back /= back.sum(axis=1, keepdims=True)
+    counts, occ, glob = _counts(prev, cur, stay_resp, occ_resp, n_states)
+    entry = _entry(occ, glob, entry_prior)
     rows = counts.sum(axis=1, keepdims=True)
-    trans = (counts + trans_prior * back) / (rows + trans_prior)
+    trans = (counts + trans_prior * _backoff(entry)) / (rows + trans_prior)
     w = np.asarray(weights, dtype=float)
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch))
+
+
+def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
+                trans_prior, entry_prior):
+    """Stay/switch factors of each transition under models estimated from all the
+    OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
+    transition only if the rest of its data predicts it, which also makes the
+    log-likelihood an honest score for choosing the number of contexts."""
+    counts, occ, glob = _counts(prev, cur, stay_resp, occ_resp, n_states)
+    rows = counts.sum(axis=1)  # (P, k)
+    occ_tot = occ.sum(0)
+    n_ij = counts[prev, cur] - stay_resp  # (T, k)
+    n_i = rows[prev] - stay_resp
+    o_j = occ[cur] - occ_resp
+    o_tot = occ_tot[None, :] - occ_resp
+    entry_j = (o_j + entry_prior * glob[cur][:, None]) / (o_tot + entry_prior)
+    entry_i = (occ[prev] + entry_prior * glob[prev][:, None]) / (occ_tot + entry_prior)
+    back = entry_j / np.maximum(1.0 - entry_i, 1e-12)
+    trans = (np.maximum(n_ij, 0.0) + trans_prior * back) / (np.maximum(n_i, 0.0) + trans_prior)
+    w = np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    return (1.0 - switch) * trans, switch * w * entry_j
 
 
 def posteriors(models: ContextModels, prev: np.ndarray, cur: np.ndarray, alpha0=None):
     """E-step: smoothed posteriors (T, k), the within-context share of each, and the
     total log-likelihood (nats) of the window under the switching model."""
-    stay, sw = models.factors(prev, cur)
-    k = models.n_contexts
+    return smooth(*models.factors(prev, cur), alpha0)
+
+
+def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None):
+    """Forward-backward over given factors: posteriors, stay shares, log-likelihood."""
+    k = stay.shape[1]
     a0 = np.full(k, 1.0 / k) if alpha0 is None else alpha0
     alpha, logz = forward(stay, sw, a0)
     beta = backward(stay, sw)
@@ -124,14 +163,14 @@ def fit_models(
     resp[~known] = 1.0 / k
     stay_resp, occ = resp, resp
     weights = resp.sum(0) + 1.0
+    priors = {"trans_prior": trans_prior, "entry_prior": entry_prior}
     ll_old = -np.inf
     ll = -np.inf
     for _ in range(n_iter):
-        models = estimate_models(
-            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
-            trans_prior=trans_prior, entry_prior=entry_prior,
+        stay, sw = loo_factors(
+            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights, **priors
         )
-        gamma, share, ll = posteriors(models, prev, cur)
+        gamma, share, ll = smooth(stay, sw)
         ll /= max(len(cur), 1)
         stay_resp = gamma * share
         occ = gamma
@@ -141,4 +180,7 @@ def fit_models(
         if ll - ll_old < tol:
             break
         ll_old = ll
+    models = estimate_models(
+        prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights, **priors
+    )
     return models, occ, ll

@@ -1,0 +1,417 @@
+"""The online learner: sample -> prototype state -> window graphs -> partitions -> tracker.
+
+Everything that changes the estimates happens at deterministic points of the stream:
+prototype updates every ``block`` samples (global index), a re-clustering is triggered
+every ``recluster_every`` transitions and takes effect ``apply_delay`` transitions later.
+The re-clustering itself is a pure job handed to an executor (inline by default, a
+thread in the service), so live, replayed and offline runs give identical estimates,
+however the samples were batched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .contexts import ContextModels
+from .prototypes import Prototypes
+from .recluster import Partition, ReclusterParams, recluster
+from .tracker import IdTable, match_ids, remap_posterior, track
+from .validate import check_batch
+from .window import TransitionWindow
+
+__all__ = ["LearnerConfig", "Learner", "Estimate", "InlineExecutor"]
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Documented defaults. ``k=None``: the number of contexts is chosen automatically."""
+
+    n_prototypes: int = 150
+    warmup: int = 1000  # samples before the first prototypes
+    block: int = 100  # prototype update period, samples
+    window: int = 30000  # transitions kept for the graphs
+    first_recluster: int = 3000  # transitions before the first partition
+    recluster_every: int = 10000  # transitions between re-clusterings
+    apply_delay: int = 200  # transitions between a trigger and its partition taking effect
+    k: int | None = None
+    k_max: int = 16
+    n_levels: int = 2
+    meta_threshold: float = 2.0
+    em_iter: int = 10
+    trans_prior: float = 2.0
+    entry_prior: float = 2.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.n_prototypes < 2 or self.warmup < self.n_prototypes:
+            raise ValueError("need n_prototypes >= 2 and warmup >= n_prototypes")
+        if self.n_levels < 1 or self.block < 1 or self.apply_delay < 0:
+            raise ValueError("n_levels and block must be >= 1, apply_delay >= 0")
+        if self.k is not None and not 1 <= self.k <= self.k_max:
+            raise ValueError("k must be in [1, k_max]")
+        if self.window < self.first_recluster or self.recluster_every < 1:
+            raise ValueError("window must hold first_recluster transitions")
+
+    def params(self) -> ReclusterParams:
+        return ReclusterParams(
+            k=self.k, k_max=self.k_max, meta_threshold=self.meta_threshold,
+            n_levels=self.n_levels, em_iter=self.em_iter, trans_prior=self.trans_prior,
+            entry_prior=self.entry_prior, seed=self.seed,
+        )
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Per-sample estimates. ``posterior[:, j]`` is the probability of level-1 context
+    ``context_ids[j]``; ids not in effect at a sample have probability 0. During warm-up
+    states and contexts are -1 and surprise is NaN."""
+
+    states: np.ndarray  # (n,)
+    contexts: np.ndarray  # (n, n_levels)
+    posterior: np.ndarray  # (n, K)
+    context_ids: np.ndarray  # (K,)
+    surprise: np.ndarray  # (n,) bits
+    version: np.ndarray  # (n,) partition version in effect
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+
+class _Done:
+    def __init__(self, value: Any) -> None:
+        self._value = value
+
+    def result(self, timeout: float | None = None) -> Any:
+        return self._value
+
+
+class InlineExecutor:
+    """Runs a job at submission. Any object with ``submit(fn, *args) -> .result()``
+    (e.g. ``concurrent.futures.ThreadPoolExecutor``) can replace it."""
+
+    def submit(self, fn, *args):
+        return _Done(fn(*args))
+
+
+@dataclass
+class _Level:
+    table: IdTable = field(default_factory=IdTable)
+
+
+class Learner:
+    """Online, hierarchical learner of sensorimotor contexts (see the README)."""
+
+    def __init__(self, config: LearnerConfig | None = None, *, executor=None, **overrides):
+        cfg = config or LearnerConfig()
+        if overrides:
+            cfg = LearnerConfig(**{**asdict(cfg), **overrides})
+        self.config = cfg
+        self.executor = executor or InlineExecutor()
+        self.protos = Prototypes(cfg.n_prototypes, seed=cfg.seed)
+        self.window = TransitionWindow(cfg.window + 1)
+        self.dims: tuple[int, int] | None = None
+        self.n_samples = 0
+        self.n_transitions = 0
+        self.n_duplicates = 0
+        self.last_state = -1
+        self.counts = np.zeros((cfg.n_prototypes, cfg.n_prototypes))
+        self._warm: list[np.ndarray] = []
+        self._block_x: list[np.ndarray] = []
+        self._block_s: list[np.ndarray] = []
+        self.partition: Partition | None = None
+        self.levels = [_Level() for _ in range(cfg.n_levels)]
+        self.level_ids: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * cfg.n_levels
+        self.alpha = np.zeros(0)
+        self.version = 0
+        self.next_trigger = cfg.first_recluster
+        self.pending: dict[str, Any] | None = None
+        self._events: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ public API
+    def learn_one(self, motor, sensor) -> Estimate:
+        """One sample (1-D motor and sensor vectors)."""
+        return self.learn_many(np.atleast_2d(motor), np.atleast_2d(sensor))
+
+    def learn_many(self, motor, sensor) -> Estimate:
+        """A batch of samples, arrays (n, dm) and (n, ds), in stream order."""
+        motor, sensor = check_batch(motor, sensor, self.dims)
+        if self.dims is None:
+            self.dims = (motor.shape[1], sensor.shape[1])
+        x = np.hstack([motor, sensor])
+        parts = []
+        i = 0
+        while i < len(x):
+            if not self.protos.ready:
+                room = self.config.warmup - len(self._warm)
+                chunk = x[i : i + room]
+                parts.append(self._warmup(chunk))
+            else:
+                room = self.config.block - (self.n_samples % self.config.block)
+                chunk = x[i : i + room]
+                parts.append(self._block(chunk))
+            i += len(chunk)
+        return self._concat(parts)
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        """Events since the last call (re-clusterings, new and retired contexts)."""
+        ev, self._events = self._events, []
+        return ev
+
+    @property
+    def n_levels(self) -> int:
+        return self.config.n_levels
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-able description of the current model."""
+        levels = []
+        occ = self._level_occupancy()
+        for lv in range(self.n_levels):
+            ids = self.level_ids[lv]
+            levels.append({"level": lv + 1, "contexts": {str(int(i)): int(n) for i, n in
+                                                          zip(ids, occ[lv], strict=True)}})
+        return {
+            "version": self.version, "n_samples": self.n_samples,
+            "n_transitions": self.n_transitions, "n_prototypes": self.config.n_prototypes,
+            "levels": levels, "config": asdict(self.config),
+        }
+
+    # ------------------------------------------------------------------ stream
+    def _warmup(self, x: np.ndarray) -> Estimate:
+        self._warm.append(x)
+        n = len(x)
+        self.n_samples += n
+        if sum(len(w) for w in self._warm) >= self.config.warmup:
+            data = np.vstack(self._warm)
+            self._warm = []
+            self.protos.fit_warmup(data)
+            states = self.protos.classify(data)
+            keep = np.r_[True, states[1:] != states[:-1]]
+            seq = states[keep]
+            self.n_duplicates += int((~keep).sum())
+            self._append(seq, np.full((len(seq), self.n_levels), -1))
+            self.n_transitions += len(seq) - 1
+            self.last_state = int(states[-1])
+        return self._empty(n)
+
+    def _block(self, x: np.ndarray) -> Estimate:
+        cfg = self.config
+        p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
+        states = self.protos.classify(x)
+        prevs = np.r_[self.last_state, states[:-1]]
+        move = states != prevs
+        n = len(x)
+        post_idx = np.cumsum(move) - 1  # index of the latest transition at each sample
+        mv = np.flatnonzero(move)
+        posts, bits, vers, ctxs = [], np.empty(len(mv)), np.empty(len(mv), np.int64), []
+        start = self._current_view()
+        j = 0
+        while j < len(mv):
+            if self.n_transitions >= self.next_trigger:
+                self._trigger()
+            if self.pending and self.n_transitions >= self.pending["apply_at"]:
+                self._apply()
+            stop = len(mv)
+            for limit in (self.next_trigger, self.pending["apply_at"] if self.pending else None):
+                if limit is not None:
+                    stop = min(stop, j + max(limit - self.n_transitions, 1))
+            seg = mv[j:stop]
+            p, c = prevs[seg], states[seg]
+            post, lp, ctx = self._filter(p, c)
+            posts.append((self.level_ids[0], post))
+            bits[j:stop] = -lp - np.log2(1.0 - p_dup)
+            vers[j:stop] = self.version
+            ctxs.append(ctx)
+            self._append(c, ctx)
+            self.n_transitions += len(seg)
+            j = stop
+        self.n_duplicates += int(n - len(mv))
+        self.last_state = int(states[-1])
+        self._block_x.append(x)
+        self._block_s.append(states)
+        self.n_samples += n
+        if self.n_samples % cfg.block == 0:
+            self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
+            self._block_x, self._block_s = [], []
+        return self._assemble(n, states, move, post_idx, posts, bits, vers, ctxs, start, p_dup)
+
+    def _filter(self, prev: np.ndarray, cur: np.ndarray):
+        """Posteriors, log2 predictive probabilities and contexts per level."""
+        if self.partition is None:
+            c = self.counts
+            row = c[prev].sum(1)
+            lp = np.log2((c[prev, cur] + 1.0 / (c.shape[0] - 1)) / (row + 1.0))
+            return np.zeros((len(cur), 0)), lp, np.full((len(cur), self.n_levels), -1)
+        post, lp, self.alpha = track(self.partition.models, self.alpha, prev, cur)
+        return post, lp, self._contexts_of(post.argmax(1))
+
+    def _contexts_of(self, local: np.ndarray) -> np.ndarray:
+        out = np.empty((len(local), self.n_levels), dtype=np.int64)
+        cur = local
+        out[:, 0] = self.level_ids[0][cur]
+        for lv, g in enumerate(self.partition.level_maps, start=1):
+            cur = g[cur]
+            out[:, lv] = self.level_ids[lv][cur]
+        return out
+
+    def _append(self, states: np.ndarray, labels: np.ndarray) -> None:
+        """Add states to the window, keeping the windowed counts in step (update/revert)."""
+        win = self.window
+        first = win.last
+        n_old = min(win.total, win.size)
+        drop = max(n_old + len(states) - win.size, 0)
+        if drop:
+            old, _ = win.ordered()
+            seq = old[: drop + 1]
+            np.add.at(self.counts, (seq[:-1], seq[1:]), -1.0)
+        chain = np.r_[first, states] if first >= 0 else states
+        if len(chain) > 1:
+            np.add.at(self.counts, (chain[:-1], chain[1:]), 1.0)
+        win.extend(states, labels[:, 0] if labels.ndim == 2 else labels)
+
+    # ------------------------------------------------------------------ re-clustering
+    def _trigger(self) -> None:
+        states, labels = self.window.ordered()
+        k_hint = self.partition.models.n_contexts if self.partition else None
+        future = self.executor.submit(recluster, states, self.config.n_prototypes,
+                                      self.config.params(), k_hint)
+        self.pending = {"apply_at": self.n_transitions + self.config.apply_delay,
+                        "future": future, "labels": labels[1:], "trigger": self.n_transitions,
+                        "states": states, "k_hint": k_hint}
+        self.next_trigger = self.n_transitions + self.config.recluster_every
+
+    def _apply(self) -> None:
+        pend, self.pending = self.pending, None
+        part: Partition = pend["future"].result()
+        self._install(part, pend["labels"])
+
+    def _install(self, part: Partition, old_labels: np.ndarray) -> None:
+        k = part.models.n_contexts
+        table, new, retired, overlap = match_ids(self.levels[0].table, old_labels,
+                                                 part.labels, k)
+        self.alpha = remap_posterior(self.alpha, overlap) if len(self.alpha) else np.full(k, 1 / k)
+        self.levels[0].table = table
+        level_ids = [table.ids]
+        events = [(1, new, retired)]
+        cur_old, cur_new = old_labels, part.labels
+        for lv, g in enumerate(part.level_maps, start=1):
+            old_top = self._lift_ids(cur_old, lv)
+            cur_new = g[cur_new]
+            tab, new_l, ret_l, _ = match_ids(self.levels[lv].table, old_top, cur_new,
+                                            int(g.max()) + 1)
+            self.levels[lv].table = tab
+            level_ids.append(tab.ids)
+            events.append((lv + 1, new_l, ret_l))
+        self.partition = part
+        self.level_ids = level_ids
+        self.version += 1
+        self._events.append({
+            "kind": "recluster", "sample": self.n_samples, "transition": self.n_transitions,
+            "version": self.version, "contexts": [len(i) for i in level_ids],
+            "switch_rate": part.info.get("switch"),
+        })
+        for lv, new_ids, ret in events:
+            for i in new_ids:
+                self._events.append({"kind": "new_context", "level": lv, "id": int(i),
+                                     "sample": self.n_samples, "version": self.version})
+            for i in ret:
+                self._events.append({"kind": "retired_context", "level": lv, "id": int(i),
+                                     "sample": self.n_samples, "version": self.version})
+
+    def _lift_ids(self, level1_ids: np.ndarray, lv: int) -> np.ndarray:
+        """Level-lv ids of window transitions from their stored level-1 ids (under the
+        partition in effect before the new one)."""
+        if self.partition is None:
+            return np.full(len(level1_ids), -1, dtype=np.int64)
+        pos = {int(i): n for n, i in enumerate(self.level_ids[0])}
+        local = np.array([pos.get(int(i), -1) for i in level1_ids], dtype=np.int64)
+        out = np.full(len(local), -1, dtype=np.int64)
+        ok = local >= 0
+        cur = local[ok]
+        for g in self.partition.level_maps[:lv]:
+            cur = g[cur]
+        out[ok] = self.level_ids[lv][cur]
+        return out
+
+    # ------------------------------------------------------------------ outputs
+    def _current_view(self):
+        """Posterior, ids, contexts and version in effect before a block's first move."""
+        if self.partition is None:
+            return np.zeros(0), self.level_ids[0], np.full(self.n_levels, -1), self.version
+        local = int(np.argmax(self.alpha))
+        ctx = self._contexts_of(np.array([local]))[0]
+        return self.alpha.copy(), self.level_ids[0], ctx, self.version
+
+    def _empty(self, n: int) -> Estimate:
+        return Estimate(
+            states=np.full(n, -1, dtype=np.int64),
+            contexts=np.full((n, self.n_levels), -1, dtype=np.int64),
+            posterior=np.zeros((n, 0)), context_ids=np.zeros(0, dtype=np.int64),
+            surprise=np.full(n, np.nan), version=np.full(n, self.version, dtype=np.int64),
+        )
+
+    def _assemble(self, n, states, move, post_idx, posts, bits, vers, ctxs, start,
+                  p_dup) -> Estimate:
+        start_alpha, start_ids, start_ctx, start_ver = start
+        id_sets = [start_ids] + [ids for ids, _ in posts]
+        all_ids = np.unique(np.concatenate(id_sets)) if id_sets else np.zeros(0, np.int64)
+        col = {int(i): c for c, i in enumerate(all_ids)}
+        t_post = np.zeros((len(bits), len(all_ids)))
+        r = 0
+        for ids, post in posts:
+            cols = [col[int(i)] for i in ids]
+            t_post[r : r + len(post)][:, cols] = post
+            r += len(post)
+        t_ctx = np.vstack(ctxs) if ctxs else np.zeros((0, self.n_levels), dtype=np.int64)
+        before = post_idx < 0
+        idx = np.maximum(post_idx, 0)
+        posterior = t_post[idx] if len(bits) else np.zeros((n, len(all_ids)))
+        contexts = t_ctx[idx] if len(bits) else np.zeros((n, self.n_levels), dtype=np.int64)
+        version = vers[idx] if len(bits) else np.zeros(n, dtype=np.int64)
+        if before.any():
+            sp = np.zeros(len(all_ids))
+            if len(start_alpha):
+                sp[[col[int(i)] for i in start_ids]] = start_alpha
+            posterior[before] = sp
+            contexts[before] = start_ctx
+            version[before] = start_ver
+        surprise = np.where(move, bits[idx] if len(bits) else 0.0, -np.log2(p_dup))
+        return Estimate(states.astype(np.int64), contexts.astype(np.int64), posterior,
+                        all_ids.astype(np.int64), surprise, version.astype(np.int64))
+
+    @staticmethod
+    def _concat(parts: list[Estimate]) -> Estimate:
+        if len(parts) == 1:
+            return parts[0]
+        ids = np.unique(np.concatenate([p.context_ids for p in parts]))
+        col = {int(i): c for c, i in enumerate(ids)}
+        post = []
+        for p in parts:
+            m = np.zeros((len(p), len(ids)))
+            if p.posterior.shape[1]:
+                m[:, [col[int(i)] for i in p.context_ids]] = p.posterior
+            post.append(m)
+        return Estimate(
+            np.concatenate([p.states for p in parts]),
+            np.vstack([p.contexts for p in parts]), np.vstack(post), ids.astype(np.int64),
+            np.concatenate([p.surprise for p in parts]),
+            np.concatenate([p.version for p in parts]),
+        )
+
+    def _level_occupancy(self) -> list[np.ndarray]:
+        """Windowed share of transitions per context and level, for summaries."""
+        if self.partition is None:
+            return [np.zeros(0, dtype=np.int64)] * self.n_levels
+        _, labels = self.window.ordered()
+        out = []
+        for lv in range(self.n_levels):
+            ids = self.level_ids[lv]
+            lifted = labels if lv == 0 else self._lift_ids(labels, lv)
+            out.append(np.array([(lifted == i).sum() for i in ids], dtype=np.int64))
+        return out
+
+    @property
+    def models(self) -> ContextModels | None:
+        return self.partition.models if self.partition else None

@@ -1,0 +1,148 @@
+"""One re-clustering of the window: a pure function from the window's state sequence to a
+new :class:`Partition`, so it can run in the background and still give the same result.
+
+Steps: transition-level spectral embedding -> for candidate k, NJW labels seed EM of
+the switching model on the first three quarters of the window, scored by how well it
+predicts the last quarter -> EM on the whole window with the best k -> prune tiny
+contexts -> meta-state levels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contexts import ContextModels, fit_models
+from .hierarchy import meta_levels
+from .recursion import forward
+from .spectral import Embedding, embed, njw_labels
+from .window import transition_graph
+
+__all__ = ["ReclusterParams", "Partition", "recluster"]
+
+
+@dataclass(frozen=True)
+class ReclusterParams:
+    k: int | None = None  # fixed number of level-1 contexts (None: chosen automatically)
+    k_max: int = 16
+    meta_threshold: float = 2.0  # lift above which contexts join a meta-state
+    n_levels: int = 2
+    em_iter: int = 10
+    trans_prior: float = 2.0
+    entry_prior: float = 2.0
+    min_share: float = 0.01  # contexts with less occupancy are pruned
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Partition:
+    """What a re-clustering produced (level-1 contexts are local indices 0..k-1)."""
+
+    models: ContextModels
+    labels: np.ndarray  # (T,) smoothed level-1 label of each window transition
+    level_maps: list[np.ndarray]  # level l -> l+1 group arrays
+    embedding: Embedding | None = None
+    node_labels: np.ndarray | None = None  # level-1 label per transition-graph node
+    info: dict = field(default_factory=dict)
+
+
+def _fit(prev, cur, labels, n_states, p: ReclusterParams):
+    return fit_models(
+        prev, cur, labels, n_states, n_iter=p.em_iter,
+        trans_prior=p.trans_prior, entry_prior=p.entry_prior,
+    )
+
+
+def _dense(labels: np.ndarray) -> np.ndarray:
+    out = np.full(len(labels), -1, dtype=np.int64)
+    ok = labels >= 0
+    _, out[ok] = np.unique(labels[ok], return_inverse=True)
+    return out
+
+
+def _heldout_score(states, node, node_lab, n_states, p: ReclusterParams) -> np.ndarray:
+    """Mean log-likelihood of the last quarter of the window under models fitted on the
+    first three quarters: the number of contexts is chosen by how well it predicts."""
+    cut = int(len(states) * 0.75)
+    labels = _dense(node_lab[node[: cut - 1]])
+    if labels.max() < 0:
+        return np.full(len(states) - cut, -np.inf)
+    models, _, _ = _fit(states[: cut - 1], states[1:cut], labels, n_states, p)
+    stay, sw = models.factors(states[cut - 1 : -1], states[cut:])
+    k = models.n_contexts
+    _, logz = forward(stay, sw, np.full(k, 1.0 / k))
+    return logz
+
+
+def _search_k(score, k_hint: int | None, k_max: int) -> tuple[int, dict[int, float]]:
+    """Integer hill-climb on the held-out log-likelihood (from the previous k when there
+    is one), then the one-standard-error rule: the smallest k whose per-transition
+    log-likelihood is not worse than the best by more than one paired standard error.
+    Small windows thus get few contexts; more data earns more."""
+    logs: dict[int, np.ndarray] = {}
+
+    def f(k: int) -> float:
+        if k not in logs:
+            logs[k] = score(k)
+        return float(logs[k].mean())
+
+    grid = {k for k in (2, 3, 4, 6, 8, 12, 16) if k <= k_max}
+    if k_hint is not None:
+        grid |= {k for k in (k_hint - 1, k_hint, k_hint + 1) if 2 <= k <= k_max}
+    best = max(sorted(grid), key=f)
+    while True:
+        around = [k for k in (best - 1, best, best + 1) if 2 <= k <= k_max]
+        nxt = max(around, key=f)
+        if nxt == best:
+            break
+        best = nxt
+    chosen = best
+    for k in range(best - 1, 1, -1):
+        f(k)
+        diff = logs[best] - logs[k]
+        if diff.mean() > diff.std() / np.sqrt(max(len(diff), 1)):
+            break
+        chosen = k
+    return chosen, {k: float(v.mean()) for k, v in logs.items()}
+
+
+def recluster(
+    states: np.ndarray, n_states: int, p: ReclusterParams, k_hint: int | None = None
+) -> Partition:
+    """Partition the window's duplicate-free state sequence ``states``."""
+    prev, cur = states[:-1], states[1:]
+    graph, node = transition_graph(states, n_states)
+    emb = embed(graph, p.k_max + 1, seed=p.seed)
+    n_nodes = len(emb.nodes)
+
+    def node_labels(k: int) -> np.ndarray:
+        lab = np.full(graph.shape[0], -1, dtype=np.int64)
+        lab[emb.nodes] = njw_labels(emb.vectors, max(1, min(k, n_nodes)), seed=p.seed)
+        return lab
+
+    info: dict = {"eigenvalues": emb.values.tolist()}
+    if p.k:
+        k = p.k
+    else:
+        k, scores = _search_k(
+            lambda kk: _heldout_score(states, node, node_labels(kk), n_states, p),
+            k_hint, min(p.k_max, max(2, n_nodes - 1)),
+        )
+        info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
+    labels = _dense(node_labels(k)[node])
+    if labels.max() < 0:
+        labels[:] = 0
+    models, gamma, ll = _fit(prev, cur, labels, n_states, p)
+    share = gamma.mean(0)
+    keep = share >= p.min_share
+    if not keep.all() and keep.any():  # prune contexts that explain almost nothing
+        models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p)
+    labels = gamma.argmax(1)
+    k = models.n_contexts
+    maps = meta_levels(labels, k, p.n_levels, p.meta_threshold)
+    info.update(k=int(k), loglik=float(ll), switch=float(models.switch))
+    votes = np.zeros((graph.shape[0], k))
+    np.add.at(votes, node, gamma)
+    node_out = np.where(votes.sum(1) > 0, votes.argmax(1), -1)
+    return Partition(models, labels, maps, emb, node_out, info)

@@ -1,0 +1,84 @@
+"""Likelihood tracking: the causal posterior over contexts, one transition at a time.
+
+Each context's model predicts the next state; the filter combines those predictions with
+a sticky switching prior learnt by EM. The estimate for a transition uses only that
+transition and the ones before it. Before the first partition a single marginal model
+(the window's own transition counts) provides the surprise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contexts import ContextModels
+from .recursion import forward
+
+__all__ = ["track", "remap_posterior", "IdTable", "match_ids"]
+
+
+def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.ndarray):
+    """Filter the transitions prev -> cur. Returns posteriors (T, k), log2 predictive
+    probabilities (T,) and the final posterior."""
+    stay, sw = models.factors(prev, cur)
+    post, logz = forward(stay, sw, alpha)
+    last = post[-1] if len(post) else alpha
+    return post, logz / np.log(2.0), last
+
+
+def remap_posterior(alpha: np.ndarray, overlap: np.ndarray, floor: float = 1e-3) -> np.ndarray:
+    """Carry the posterior over old contexts onto new ones through their window overlap
+    (rows: old, cols: new)."""
+    k_new = overlap.shape[1]
+    if len(alpha) == 0 or overlap.sum() == 0:
+        return np.full(k_new, 1.0 / k_new)
+    rows = overlap / np.maximum(overlap.sum(1, keepdims=True), 1e-12)
+    out = alpha @ rows + floor
+    return out / out.sum()
+
+
+@dataclass
+class IdTable:
+    """Stable ids of one level: ``ids[local]`` is the public id of local context ``local``."""
+
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    next_id: int = 0
+
+
+def match_ids(
+    table: IdTable, old_labels: np.ndarray, new_labels: np.ndarray, k_new: int,
+    min_jaccard: float = 0.3,
+) -> tuple[IdTable, list[int], list[int], np.ndarray]:
+    """Match a new partition to the previous one by overlap on the same window
+    transitions. A persisting context keeps its id, others get fresh ids.
+
+    ``old_labels`` are public ids (-1 unknown), ``new_labels`` local indices.
+    Returns the new table, the new ids, the retired ids, and the overlap matrix
+    (old local x new local) for carrying the posterior over.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    k_old = len(table.ids)
+    pos = {int(i): n for n, i in enumerate(table.ids)}
+    old_local = np.array([pos.get(int(i), -1) for i in old_labels], dtype=np.int64)
+    ok = (old_local >= 0) & (new_labels >= 0)
+    overlap = np.zeros((k_old, k_new))
+    np.add.at(overlap, (old_local[ok], new_labels[ok]), 1.0)
+    ids = np.full(k_new, -1, dtype=np.int64)
+    if k_old:
+        r, c = linear_sum_assignment(-overlap)
+        size_old, size_new = overlap.sum(1), overlap.sum(0)
+        for i, j in zip(r, c, strict=True):
+            union = size_old[i] + size_new[j] - overlap[i, j]
+            if union > 0 and overlap[i, j] / union >= min_jaccard:
+                ids[j] = table.ids[i]
+    nxt = table.next_id
+    new = []
+    for j in range(k_new):
+        if ids[j] < 0:
+            ids[j] = nxt
+            new.append(nxt)
+            nxt += 1
+    retired = sorted(set(table.ids.tolist()) - set(ids.tolist()))
+    return IdTable(ids, nxt), new, retired, overlap

@@ -1,0 +1,41 @@
+"""Input checks for the learner: bad input raises ValueError naming the field, before any
+state changes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["check_batch"]
+
+
+def _as_matrix(name: str, a) -> np.ndarray:
+    try:
+        m = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: not a numeric array ({exc})") from None
+    if m.ndim == 1:
+        raise ValueError(f"{name}: expected a 2-D array (n, dim), got shape {m.shape}; "
+                         "use learn_one for a single sample")
+    if m.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D array (n, dim), got shape {m.shape}")
+    if m.shape[1] < 1:
+        raise ValueError(f"{name}: dimension must be >= 1")
+    if not np.isfinite(m).all():
+        bad = int((~np.isfinite(m)).any(axis=1).argmax())
+        raise ValueError(f"{name}: non-finite value (NaN or inf) in row {bad}")
+    return m
+
+
+def check_batch(motor, sensor, dims: tuple[int, int] | None) -> tuple[np.ndarray, np.ndarray]:
+    """Validated float copies of a batch; ``dims`` are the stream's (dm, ds) once known."""
+    m = _as_matrix("motor", motor)
+    s = _as_matrix("sensor", sensor)
+    if len(m) == 0:
+        raise ValueError("motor: empty batch")
+    if len(m) != len(s):
+        raise ValueError(f"sensor: {len(s)} rows but motor has {len(m)}")
+    if dims is not None:
+        for name, arr, want in (("motor", m, dims[0]), ("sensor", s, dims[1])):
+            if arr.shape[1] != want:
+                raise ValueError(f"{name}: dimension changed from {want} to {arr.shape[1]}")
+    return m, s
