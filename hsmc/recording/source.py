@@ -55,7 +55,7 @@ def open_summary(path: str) -> tuple[Any, Any]:
         raise McapFileError(f"{path}: no such file")
     f = open(path, "rb")  # noqa: SIM115 (caller closes)
     try:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
     except Exception as exc:  # the mcap package raises many unrelated types
         f.close()

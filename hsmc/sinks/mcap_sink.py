@@ -219,9 +219,9 @@ class McapSink:
 
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
         try:
-            from ..wire import PROTOBUF_ENCODING, encode_event
+            from ..wire import EVENT_PROTOBUF, encode_event
 
-            payload, enc = encode_event(event, PROTOBUF_ENCODING), PROTOBUF_ENCODING
+            payload, enc = encode_event(event, EVENT_PROTOBUF), EVENT_PROTOBUF
         except ImportError:
             payload, enc = json.dumps(event, default=str).encode(), "application/json"
         self._w.write(f"hsmc/{agent}/events", payload, enc, self._now())
