@@ -1,0 +1,83 @@
+"""Bridges (issue 4 §3): ``hsmc record`` / ``hsmc replay`` over a local zenoh session.
+
+Peers on tcp/127.0.0.1 with fixed per-test ports and multicast scouting off; the recorder
+listens, the replayer connects and waits for the recorder's subscription before publishing.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT / "recordings" / "fixtures" / "translate-rotate-3x2.mcap"
+ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
+ZARGS = ["-m", "peer", "--no-multicast-scouting"]
+
+
+def messages(path: Path) -> list[tuple[str, bytes, str]]:
+    from hsmc.recording.source import iter_mcap
+
+    return [(k, p, e) for k, p, e, _ in iter_mcap(str(path))]
+
+
+def record_replay(src: Path, out: Path, port: int, n: int, *replay_args: str) -> str:
+    """Record ``n`` messages on a listening peer while ``src`` is replayed into it."""
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "hsmc", "record", "-k", "hsmc/**", "-o", str(out),
+         "--max-messages", str(n), "--max-duration", "60", *ZARGS,
+         "-l", f"tcp/127.0.0.1:{port}"],
+        cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        rep = subprocess.run(
+            [sys.executable, "-m", "hsmc", "replay", str(src), "--wait", "20", *replay_args,
+             *ZARGS, "-e", f"tcp/127.0.0.1:{port}"],
+            cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60,
+        )
+        assert rep.returncode == 0, rep.stderr
+        _, err = rec.communicate(timeout=60)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait(timeout=10)
+    assert rec.returncode == 0, err
+    return rep.stderr
+
+
+def test_record_replay_record_round_trip(tmp_path: Path) -> None:
+    original = messages(FIXTURE)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    log = record_replay(FIXTURE, a, 27431, len(original), "--max-rate")
+    assert f"replayed {len(original)} messages" in log
+    first = messages(a)
+    assert first == original  # payloads, keys, encodings and order
+    record_replay(a, b, 27432, len(first), "--rate", "50")
+    assert messages(b) == first
+
+
+def test_replay_topics_remap_and_offset(tmp_path: Path) -> None:
+    original = messages(FIXTURE)
+    samples = [(k, p, e) for k, p, e in original if k.endswith("/samples")]
+    out = tmp_path / "c.mcap"
+    # the fixture's messages are one per second of sim time: skip the first 100 s
+    kept = samples[99:]
+    record_replay(FIXTURE, out, 27433, len(kept), "--max-rate", "--topics", "/hsmc/sim/samples",
+                  "--remap", "hsmc/sim:=hsmc/robot7", "--start-offset", "98.5")
+    got = messages(out)
+    assert [p for _, p, _ in got] == [p for _, p, _ in kept]
+    assert {k for k, _, _ in got} == {"hsmc/robot7/samples"}
+    assert {e for _, _, e in got} == {samples[0][2]}
+
+
+@pytest.mark.parametrize("bad", ["OLD", ":=new"])
+def test_replay_rejects_bad_remap(bad: str) -> None:
+    res = subprocess.run(
+        [sys.executable, "-m", "hsmc", "replay", str(FIXTURE), "--remap", bad, *ZARGS],
+        cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=30,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "--remap" in res.stderr
