@@ -2,7 +2,9 @@
 command-line flags they share with zenoh's own example programs.
 
 The flag handling lives here rather than in each bridge so both accept exactly the same
-``-m/-e/-l/-c/--no-multicast-scouting/--cfg`` set; zenoh itself is imported lazily.
+``-m/-e/-l/-c/--no-multicast-scouting/--cfg`` set as the service commands: it delegates to
+``hsmc.service.zconfig`` when that is installed, with a local fallback. zenoh itself is
+imported lazily.
 """
 
 from __future__ import annotations
@@ -17,6 +19,13 @@ __all__ = ["add_zenoh_args", "zenoh_config"]
 
 def add_zenoh_args(p: argparse.ArgumentParser) -> None:
     """The connection flags of zenoh's examples."""
+    try:
+        from hsmc.service.zconfig import add_zenoh_args as shared
+    except ImportError:
+        shared = None
+    if shared is not None:
+        shared(p)
+        return
     g = p.add_argument_group("zenoh")
     g.add_argument("-m", "--mode", choices=["peer", "client", "router"], help="session mode")
     g.add_argument("-e", "--connect", action="append", default=[], metavar="ENDPOINT",
@@ -31,7 +40,14 @@ def add_zenoh_args(p: argparse.ArgumentParser) -> None:
 
 
 def zenoh_config(args: argparse.Namespace) -> Any:
-    """A ``zenoh.Config`` from the flags (``-c`` file, else ``ZENOH_CONFIG``, else default)."""
+    """A ``zenoh.Config`` from the flags (``-c`` file, else ``ZENOH_CONFIG``, else default).
+    Raises ``ValueError`` with a one-line message on a bad option."""
+    try:
+        from hsmc.service.zconfig import make_config
+    except ImportError:
+        make_config = None
+    if make_config is not None and hasattr(args, "_zenoh_default_mode"):
+        return make_config(args)
     import zenoh
 
     path = getattr(args, "config", None) or os.environ.get("ZENOH_CONFIG")
