@@ -46,7 +46,7 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
 
 def learner_config(items: list[str]) -> Any:
     """A ``LearnerConfig`` from ``FIELD=VALUE`` strings; ValueError names a bad field."""
-    from .. import LearnerConfig
+    from ..core.learner import LearnerConfig
 
     kwargs: dict[str, Any] = {}
     names = (
@@ -85,14 +85,14 @@ class LearnerPool:
         )
 
     def new(self, agent: str = "") -> Any:
-        from .. import Learner
+        from ..core.learner import Learner
 
         if self.executor is None:
             return Learner(self.config)
         return Learner(self.config, executor=self.executor)
 
     def load(self, path: str) -> Any:
-        from .. import Learner
+        from ..core.learner import Learner
 
         learner = Learner.load(path)
         if self.executor is not None and hasattr(learner, "executor"):

@@ -63,6 +63,14 @@ def register(subparsers: Any) -> None:
         help="bounded queue of messages between zenoh and the learner (default 1024)",
     )
     p.add_argument(
+        "--queue-block",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="when the queue is full, hold zenoh's delivery up to S seconds (back-pressure "
+        "to BLOCK publishers) before dropping and counting (default 1)",
+    )
+    p.add_argument(
         "--record-truth",
         action="store_true",
         help="also pass hsmc/<agent>/truth to the sinks (recording only; never learned)",
@@ -180,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
                     pattern=_agents_pattern(args),
                     sinks=sinks,
                     queue_size=args.queue,
+                    queue_block=args.queue_block,
                     checkpoint=args.checkpoint,
                     checkpoint_every=args.checkpoint_every,
                     resume=args.resume,

@@ -49,6 +49,7 @@ class LearnerService:
         pattern: str = "*",
         sinks: Sequence[Any] = (),
         queue_size: int = 1024,
+        queue_block: float = 1.0,
         checkpoint: str | None = None,
         checkpoint_every: float = 30.0,
         resume: bool = False,
@@ -61,6 +62,7 @@ class LearnerService:
         self.pattern = pattern
         self.sinks = list(sinks)
         self.checkpoint = checkpoint
+        self.queue_block = queue_block
         self.checkpoint_every = checkpoint_every
         self.record_truth = record_truth
         self.name = name or f"{socket.gethostname()}-{os.getpid()}"
@@ -122,8 +124,14 @@ class LearnerService:
 
     def _enqueue(self, kind: str, sample: Any) -> None:
         key = str(sample.key_expr)
+        item = (kind, key, sample.payload.to_bytes(), str(sample.encoding))
         try:
-            self._q.put_nowait((kind, key, sample.payload.to_bytes(), str(sample.encoding)))
+            self._q.put_nowait(item)
+            return
+        except queue.Full:
+            pass
+        try:  # back-pressure a short burst (BLOCK publishers then wait), drop a real stall
+            self._q.put(item, timeout=self.queue_block)
         except queue.Full:
             agent = agent_of(key, kind)
             with self._drops_lock:

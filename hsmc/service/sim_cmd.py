@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
@@ -134,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         )
         dt = time.monotonic() - t0
         log.info("published %d samples on hsmc/%s/samples in %.2f s", sent, args.agent, dt)
+        print(json.dumps({"agent": args.agent, "published": sent, "seconds": round(dt, 3)}))
     finally:
         session.close()
     return 0
