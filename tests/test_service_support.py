@@ -148,7 +148,7 @@ def estimates_by_seq(msgs: list[tuple[str, bytes, str]]) -> dict[int, dict[str, 
                 "state": int(e["state"][i]),
                 "contexts": e["contexts"][i].tolist(),
                 "posterior": post,
-                "surprise": float(e["surprise"][i]),
+                "surprise": None if np.isnan(e["surprise"][i]) else float(e["surprise"][i]),
             }
     return out
 
@@ -165,3 +165,27 @@ def offline_estimates(scenario: str, seed: int, steps: int, batch: int) -> Any:
         for i in range(0, steps, batch)
     ]
     return c, np.concatenate([p.contexts for p in parts]), np.concatenate([p.states for p in parts])
+
+
+def offline_by_seq(scenario: str, seed: int, steps: int, batch: int) -> dict[int, dict[str, Any]]:
+    """Like ``estimates_by_seq`` for the in-process run of the same stream and batching."""
+    from hsmc import wire
+    from hsmc.core.learner import Learner
+    from hsmc.core.world import WallWorld, preset
+    from hsmc.types import SampleBatch
+
+    c = WallWorld(preset(scenario), seed=seed).step(steps)
+    learner = Learner()
+    msgs = []
+    for i in range(0, steps, batch):
+        b = SampleBatch(
+            c.seq[i : i + batch],
+            c.t[i : i + batch],
+            c.motor[i : i + batch],
+            c.sensor[i : i + batch],
+        )
+        est = learner.learn_many(b.motor, b.sensor)
+        msgs.append(
+            ("", wire.encode_estimates(b, est, wire.ESTIMATES_PROTOBUF), wire.ESTIMATES_PROTOBUF)
+        )
+    return estimates_by_seq(msgs)

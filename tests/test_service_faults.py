@@ -1,0 +1,161 @@
+"""Service fault handling: malformed input mixed into a valid stream, and SIGTERM mid-run
+followed by ``--resume`` (estimates identical to an uninterrupted run)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+
+import numpy as np
+import pytest
+from test_service_support import (
+    ZFLAGS,
+    collect,
+    endpoint,
+    estimates_by_seq,
+    finish,
+    free_port,
+    hsmc,
+    offline_by_seq,
+    processes,
+    report,
+    wait_alive,
+    zsession,
+)
+
+zenoh = pytest.importorskip("zenoh")
+
+from hsmc import wire  # noqa: E402
+from hsmc.core.world import WallWorld, preset  # noqa: E402
+from hsmc.types import SampleBatch  # noqa: E402
+
+
+def _bad_messages() -> list[tuple[bytes, str, str]]:
+    """(payload, encoding, expected reason fragment) -- one of each kind of bad input."""
+    pb = wire.SAMPLES_PROTOBUF
+    two_dim = SampleBatch(np.arange(2), np.zeros(2), np.zeros((2, 2)), np.ones((2, 1)))
+    short = wire.proto.encode_fields(
+        "SampleBatch",
+        {
+            "seq": [1, 2],
+            "t": [0, 0],
+            "motor_dim": 1,
+            "motor": [0.1, 0.2],
+            "sensor_dim": 1,
+            "sensor": [1.0],
+        },
+    )
+    valid = wire.encode_samples(two_dim, pb)
+    return [
+        (b"{not json", wire.JSON_ENCODING, "bad JSON"),
+        (b'{"seq": 1, "t": 0, "motor": [NaN], "sensor": [1]}', wire.JSON_ENCODING, "non-finite"),
+        (b'{"seq": 1, "t": 0, "motor": [0.1]}', wire.JSON_ENCODING, "missing field"),
+        (valid, "application/protobuf;hsmc.TruthBatch", "wrong schema"),
+        (valid, pb, "dimension change"),
+        (short, pb, "1 values for 2x1"),
+        (valid[:-3], pb, "truncated"),
+        (b"\x89PNG", "image/png", "unsupported encoding"),
+        (b"{" + b" " * (wire.MAX_PAYLOAD_BYTES + 1) + b"}", wire.JSON_ENCODING, "oversize"),
+    ]
+
+
+def test_malformed_input_is_counted_and_valid_samples_all_learned() -> None:
+    steps, batch, seed = 1500, 50, 4
+    c = WallWorld(preset("translate5"), seed=seed).step(steps)
+    bad = _bad_messages()
+    ep = endpoint(free_port())
+    block = zenoh.CongestionControl.BLOCK
+    with processes() as procs:
+        procs.append(learner := hsmc("learn", "-l", ep, *ZFLAGS, "--max-samples", str(steps)))
+        with (
+            zsession(ep) as s,
+            s.declare_subscriber("hsmc/m1/estimates") as sub,
+            s.declare_subscriber("hsmc/m1/events") as evsub,
+        ):
+            wait_alive(s, "hsmc/_alive/learner/*")
+            pub = s.declare_publisher("hsmc/m1/samples", congestion_control=block)
+            for j, i in enumerate(range(0, steps, batch)):
+                b = SampleBatch(
+                    c.seq[i : i + batch],
+                    c.t[i : i + batch],
+                    c.motor[i : i + batch],
+                    c.sensor[i : i + batch],
+                )
+                pub.put(
+                    wire.encode_samples(b, wire.SAMPLES_PROTOBUF), encoding=wire.SAMPLES_PROTOBUF
+                )
+                if j < len(bad):
+                    pub.put(bad[j][0], encoding=bad[j][1])
+            pub.undeclare()
+            msgs = collect(sub, lambda m: len(m) >= steps // batch, timeout=60)
+            events = [json.loads(p) for _, p, _ in collect(evsub, lambda m: False, timeout=0.5)]
+        rep = report(learner, 60)
+    got = estimates_by_seq(msgs)
+    assert sorted(got) == list(range(steps))  # no valid sample lost
+    ref = offline_by_seq("translate5", seed, steps, batch)
+    assert got == ref  # and none perturbed by the bad ones
+    stream = rep["agents"]["m1"]["stream"]
+    assert stream["malformed"] == len(bad)
+    assert stream["samples"] == steps and stream["gaps"] == 0
+    reasons = [e["reason"] for e in events if e["kind"] == "malformed"]
+    assert len(reasons) == len(bad)
+    for (_, _, why), reason in zip(bad, reasons, strict=True):
+        assert why in reason, (why, reason)
+
+
+def test_sigterm_checkpoint_and_resume_equal_uninterrupted(tmp_path) -> None:
+    from hsmc.core.learner import Learner
+
+    if not hasattr(Learner, "save"):
+        pytest.skip("Learner.save/load not available yet")
+    steps, batch, seed = 6000, 100, 5
+    ckpt = tmp_path / "ckpt"
+    ep = endpoint(free_port())
+    sim_args = [
+        "sim",
+        "-e",
+        ep,
+        *ZFLAGS,
+        "--agent",
+        "r1",
+        "--steps",
+        str(steps),
+        "--batch",
+        str(batch),
+        "--seed",
+        str(seed),
+    ]
+    learn_args = ["learn", "-l", ep, *ZFLAGS, "--checkpoint", str(ckpt)]
+    with processes() as procs:
+        procs.append(learner := hsmc(*learn_args, "--checkpoint-every", "1"))
+        with zsession(ep) as s, s.declare_subscriber("hsmc/r1/estimates") as sub:
+            wait_alive(s, "hsmc/_alive/learner/*")
+            procs.append(sim := hsmc(*sim_args, "--rate", "2000"))
+            first = collect(sub, lambda m: len(m) >= 25, timeout=60, settle=0)
+            learner.send_signal(signal.SIGTERM)
+            t0 = time.monotonic()
+            rc, out, err = finish(learner, timeout=5.0)  # raises if it takes longer
+            exit_s = time.monotonic() - t0
+            first += collect(sub, lambda m: False, timeout=0.3)
+        sim.kill()
+        assert rc == 0, err[-2000:]
+        index = json.loads((ckpt / "service.json").read_text())
+        k = json.loads(out.strip().splitlines()[-1])["agents"]["r1"]["stream"]["samples"]
+        assert index["agents"]["r1"]["last_seq"] == k - 1
+        assert sorted(estimates_by_seq(first)) == list(range(k))
+        assert 0 < k < steps
+
+        procs.append(learner2 := hsmc(*learn_args, "--resume", "--max-samples", str(steps)))
+        with zsession(ep) as s, s.declare_subscriber("hsmc/r1/estimates") as sub:
+            wait_alive(s, "hsmc/_alive/learner/*")
+            procs.append(sim2 := hsmc(*sim_args, "--max-rate"))
+            second = collect(sub, lambda m: len(m) >= (steps - k) // batch, timeout=60)
+        rep = report(learner2, 60)
+        report(sim2, 30)
+    got = estimates_by_seq(second)
+    assert sorted(got) == list(range(k, steps))
+    assert rep["agents"]["r1"]["stream"]["skipped"] == k
+    ref = offline_by_seq("translate5", seed, steps, batch)
+    assert {s: ref[s] for s in range(k, steps)} == got
+    print(f"SIGTERM exit took {exit_s:.2f} s; checkpoint at {k} samples")
