@@ -27,10 +27,11 @@ import logging
 import os
 import time
 import uuid
-from collections import defaultdict, deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from ..recording.rerun_views import AgentBuffer, context_colors
 
 if TYPE_CHECKING:
     from ..core.learner import Estimate, Learner
@@ -39,25 +40,6 @@ if TYPE_CHECKING:
 __all__ = ["RerunSink", "context_colors", "make_blueprint"]
 
 log = logging.getLogger(__name__)
-
-_PALETTE = np.array(
-    [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
-     [140, 86, 75], [227, 119, 194], [188, 189, 34], [23, 190, 207], [174, 199, 232],
-     [255, 187, 120], [152, 223, 138], [255, 152, 150], [197, 176, 213], [196, 156, 148],
-     [247, 182, 210], [219, 219, 141], [158, 218, 229], [57, 59, 121], [132, 60, 57]],
-    dtype=np.uint8,
-)
-_GREY = np.array([128, 128, 128], dtype=np.uint8)
-WALL_HALF_LENGTH = 4.0
-
-
-def context_colors(ids: np.ndarray) -> np.ndarray:
-    """(n, 3) uint8 colours for context ids; -1 (unknown) is grey."""
-    ids = np.asarray(ids, dtype=np.int64).reshape(-1)
-    out = _PALETTE[np.mod(ids, len(_PALETTE))]
-    out[ids < 0] = _GREY
-    return out
-
 
 def make_blueprint(trail: int = 1000) -> Any:
     """The default layout: world, sensorimotor, spectral and transition views on top, the
@@ -85,37 +67,6 @@ def make_blueprint(trail: int = 1000) -> Any:
         ),
         collapse_panels=True,
     )
-
-
-class _Cols:
-    """Column buffers for one entity path: time indexes plus one array per field."""
-
-    def __init__(self) -> None:
-        self.seq: list[np.ndarray] = []
-        self.t: list[np.ndarray] = []
-        self.vals: dict[str, list[np.ndarray]] = defaultdict(list)
-        self.rows = 0
-        self.agent = ""
-
-    def add(self, seq: np.ndarray, t: np.ndarray, **vals: np.ndarray) -> None:
-        self.seq.append(np.asarray(seq, dtype=np.int64))
-        self.t.append(np.asarray(t, dtype=np.float64))
-        for k, v in vals.items():
-            self.vals[k].append(np.asarray(v))
-        self.rows += len(seq)
-
-
-class _Agent:
-    def __init__(self, trail: int) -> None:
-        self.trail_xy: deque[np.ndarray] = deque()
-        self.trail_rgb: deque[np.ndarray] = deque()
-        self.trail_len = 0
-        self.trail_max = trail
-        self.last_seq = 0
-        self.last_t = 0.0
-        self.dm = 1
-        self.clock: tuple[int, float, float] | None = None  # (seq0, t0, dt): t of a seq
-        self.named: set[str] = set()
 
 
 class RerunSink:
@@ -158,122 +109,68 @@ class RerunSink:
         self.rec.set_sinks(*sinks, default_blueprint=blueprint)
         self.rec.send_recording_name(f"hsmc run {self.run_id}")
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
-        self._agents: dict[str, _Agent] = {}
-        self._cols: dict[str, _Cols] = defaultdict(_Cols)
-        self._frames: dict[str, _Cols] = defaultdict(_Cols)  # Points2D trails / beam strips
+        self._agents: dict[str, AgentBuffer] = {}
+        self._named: set[str] = set()
+        self._pending = 0
         self._last_flush = time.monotonic()
         self._closed = False
 
     # -- helpers -------------------------------------------------------------------------
-    def _agent(self, agent: str) -> _Agent:
+    def _agent(self, agent: str) -> AgentBuffer:
         a = self._agents.get(agent)
         if a is None:
-            a = self._agents[agent] = _Agent(self.trail)
-            self.rec.log(f"world/{agent}/robot", self._rr.Points2D([[0.0, 0.0]], radii=0.08,
-                         colors=[[40, 40, 40]]), static=True)
+            a = self._agents[agent] = AgentBuffer(self.every, self.frame_every, self.trail)
+            self.rec.log(f"world/{agent}/robot", self._rr.Points2D(
+                [[0.0, 0.0]], radii=0.08, colors=[[40, 40, 40]]), static=True)
+            for sub, name, points in (("tracking/surprise/{a}", "{a} surprise", False),
+                                      ("tracking/contexts/{a}/truth", "{a} true config", False)):
+                self._style(sub.format(a=agent), name.format(a=agent), points)
         return a
 
-    def _series(self, path: str, a: _Agent, name: str, points: bool = False) -> None:
-        if path in a.named:
+    def _style(self, path: str, name: str, points: bool) -> None:
+        if path in self._named:
             return
-        a.named.add(path)
-        style = self._rr.SeriesPoints(names=name, marker_sizes=2.0) if points else \
-            self._rr.SeriesLines(names=name)
+        self._named.add(path)
+        rr = self._rr
+        style = rr.SeriesPoints(names=name, marker_sizes=2.0) if points else \
+            rr.SeriesLines(names=name)
         self.rec.log(path, style, static=True)
 
-    def _set_time(self, a: _Agent) -> None:
-        self.rec.set_time("step", sequence=int(a.last_seq))
-        self.rec.set_time("sim_time", duration=float(a.last_t))
+    def _set_time(self, a: AgentBuffer) -> None:
+        last = a.last_time()
+        if last is not None:
+            self.rec.set_time("step", sequence=last[0])
+            self.rec.set_time("sim_time", duration=last[1])
 
     # -- Sink ----------------------------------------------------------------------------
     def on_samples(self, agent: str, batch: SampleBatch, payload: bytes, encoding: str) -> None:
         """Samples are drawn from ``on_estimates`` (they need the context colour)."""
 
     def on_truth(self, agent: str, truth: TruthBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
-        a = self._agent(agent)
-        sel = np.flatnonzero(np.asarray(truth.seq) % self.frame_every == 0)
-        if len(sel):
-            seq, d, phi = truth.seq[sel], truth.d[sel], truth.phi[sel]
-            n = np.stack([np.cos(phi), np.sin(phi)], 1)
-            tang = np.stack([-np.sin(phi), np.cos(phi)], 1)
-            c = d[:, None] * n
-            strips = np.stack([c - WALL_HALF_LENGTH * tang, c + WALL_HALF_LENGTH * tang], 1)
-            self._buf(self._frames, f"world/{agent}/wall", agent).add(
-                seq, seq * np.nan, strips=strips
-            )
-        sel = np.flatnonzero(np.asarray(truth.seq) % self.every == 0)
-        if len(sel) and np.any(truth.config[sel] >= 0):
-            p = f"tracking/contexts/{agent}/truth"
-            self._series(p, a, f"{agent} true config")
-            self._buf(self._cols, p, agent).add(truth.seq[sel], truth.seq[sel] * np.nan,
-                              scalars=truth.config[sel].astype(np.float64))
+        self._agent(agent).truths.append(truth)
+        self._pending += 1
         self._maybe_flush()
 
     def on_estimates(  # noqa: D102
         self, agent: str, batch: SampleBatch, est: Estimate, payload: bytes, encoding: str
     ) -> None:
-        a = self._agent(agent)
-        seq = np.asarray(batch.seq)
-        if not len(seq):
-            return
-        a.last_seq, a.last_t = int(seq[-1]), float(batch.t[-1])
-        a.dm = batch.motor.shape[1]
-        if a.clock is None and len(seq) > 1 and seq[-1] > seq[0]:
-            dt = (float(batch.t[-1]) - float(batch.t[0])) / float(seq[-1] - seq[0])
-            a.clock = (int(seq[0]), float(batch.t[0]), dt)
-        ctx = np.asarray(est.contexts).reshape(len(seq), -1)
-        sel = np.flatnonzero(seq % self.every == 0)
-        if len(sel):
-            s, t = seq[sel], np.asarray(batch.t)[sel]
-            xy = np.column_stack([batch.motor[sel, 0], batch.sensor[sel, 0]])
-            a.trail_xy.append(xy)
-            a.trail_rgb.append(context_colors(ctx[sel, 0]))
-            a.trail_len += len(sel)
-            while a.trail_len - len(a.trail_xy[0]) >= a.trail_max // self.every:
-                a.trail_len -= len(a.trail_xy.popleft())
-                a.trail_rgb.popleft()
-            ids = np.asarray(est.context_ids)
-            post = np.asarray(est.posterior).reshape(len(seq), len(ids))[sel]
-            for j, cid in enumerate(ids):
-                p = f"tracking/posterior/{agent}/ctx{int(cid)}"
-                self._series(p, a, f"{agent} context {int(cid)}")
-                self._cols[p].add(s, t, scalars=post[:, j])
-            for lev in range(ctx.shape[1]):
-                p = f"tracking/contexts/{agent}/level{lev + 1}"
-                self._series(p, a, f"{agent} MAP level {lev + 1}", points=True)
-                self._cols[p].add(s, t, scalars=ctx[sel, lev].astype(np.float64))
-            p = f"tracking/surprise/{agent}"
-            self._series(p, a, f"{agent} surprise")
-            self._cols[p].add(s, t, scalars=np.asarray(est.surprise)[sel])
-        fsel = np.flatnonzero(seq % self.frame_every == 0)
-        if len(fsel) and a.trail_xy:
-            xy, rgb = np.concatenate(a.trail_xy), np.concatenate(a.trail_rgb)
-            k = fsel[-1]  # one trail frame per batch at most
-            self._frames[f"sensorimotor/{agent}/samples"].add(
-                seq[k:k + 1], np.asarray(batch.t)[k:k + 1], positions=xy, colors=rgb,
-                lengths=np.array([len(xy)]),
-            )
-            theta = batch.motor[fsel, 0]
-            rho = np.clip(batch.sensor[fsel, 0], 0.0, 10.0)
-            tips = np.stack([rho * np.cos(theta), rho * np.sin(theta)], 1)
-            strips = np.stack([np.zeros_like(tips), tips], 1)
-            self._frames[f"world/{agent}/beam"].add(seq[fsel], np.asarray(batch.t)[fsel],
-                                                    strips=strips)
-        self._maybe_flush()
+        if len(batch):
+            self._agent(agent).batches.append((batch, est))
+            self._pending += 1
+            self._maybe_flush()
 
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
-        rr = self._rr
         a = self._agent(agent)
         kind = str(event.get("kind", "event"))
-        level = "WARN" if any(w in kind for w in ("drop", "malformed", "reject", "gap")) \
-            else "INFO"
+        warn = any(w in kind for w in ("drop", "malformed", "reject", "gap", "error"))
         text = f"{kind}: " + ", ".join(f"{k}={v}" for k, v in event.items() if k != "kind")
         self._set_time(a)
-        self.rec.log(f"events/{agent}", rr.TextLog(text, level=level))
+        self.rec.log(f"events/{agent}", self._rr.TextLog(text, level="WARN" if warn else "INFO"))
 
     def on_recluster(self, agent: str, learner: Learner) -> None:  # noqa: D102
         rr = self._rr
         a = self._agent(agent)
+        self._flush()  # dm and time of the newest sample
         try:
             info = learner.inspect()
         except Exception as exc:  # inspection must never stop the service
@@ -299,54 +196,48 @@ class RerunSink:
                 order = np.arange(len(tm))
             heat = np.log1p(np.maximum(tm[np.ix_(order, order)], 0.0)).astype(np.float32)
             self.rec.log(f"transitions/{agent}", rr.Tensor(heat, dim_names=["from", "to"]))
-        self._flush()
 
     # -- batching ------------------------------------------------------------------------
     def _maybe_flush(self) -> None:
-        if time.monotonic() - self._last_flush >= self.flush_seconds:
+        if self._pending >= 2000 or time.monotonic() - self._last_flush >= self.flush_seconds:
             self._flush()
 
-    def _buf(self, bufs: dict[str, _Cols], path: str, agent: str) -> _Cols:
-        c = bufs[path]
-        c.agent = agent
-        return c
+    _PATHS = {"samples": "sensorimotor/{a}/samples", "beam": "world/{a}/beam",
+              "wall": "world/{a}/wall", "truth": "tracking/contexts/{a}/truth",
+              "surprise": "tracking/surprise/{a}"}
 
-    def _indexes(self, c: _Cols) -> list[Any]:
-        rr = self._rr
-        seq = np.concatenate(c.seq)
-        idx = [rr.TimeColumn("step", sequence=seq)]
-        t = np.concatenate(c.t)
-        a = self._agents.get(c.agent)
-        bad = ~np.isfinite(t)
-        if bad.any() and a is not None and a.clock is not None:  # truth has no time stamps
-            seq0, t0, dt = a.clock
-            t[bad] = t0 + (seq[bad] - seq0) * dt
-        if np.all(np.isfinite(t)):
-            idx.append(rr.TimeColumn("sim_time", duration=t))
-        return idx
+    def _path(self, agent: str, sub: str) -> str:
+        if sub in self._PATHS:
+            return self._PATHS[sub].format(a=agent)
+        if sub.startswith("level"):
+            path = f"tracking/contexts/{agent}/{sub}"
+            self._style(path, f"{agent} MAP {sub.replace('level', 'level ')}", True)
+            return path
+        path = f"tracking/{sub.split('/')[0]}/{agent}/{sub.split('/', 1)[1]}"
+        self._style(path, f"{agent} context {sub.rsplit('ctx', 1)[-1]}", False)
+        return path
 
     def _flush(self) -> None:
         rr = self._rr
-        self._last_flush = time.monotonic()
-        cols, self._cols = self._cols, defaultdict(_Cols)
-        for path, c in cols.items():
-            if c.rows:
-                rr.send_columns(path, indexes=self._indexes(c), recording=self.rec,
-                                columns=rr.Scalars.columns(scalars=np.concatenate(c.vals["scalars"])))
-        frames, self._frames = self._frames, defaultdict(_Cols)
-        for path, c in frames.items():
-            if not c.rows:
-                continue
-            if "strips" in c.vals:
-                strips = np.concatenate(c.vals["strips"])
-                ones = np.ones(len(strips), dtype=np.int64)
-                columns = rr.LineStrips2D.columns(strips=strips).partition(ones)
-            else:
-                columns = rr.Points2D.columns(
-                    positions=np.concatenate(c.vals["positions"]),
-                    colors=np.concatenate(c.vals["colors"]),
-                ).partition(np.concatenate(c.vals["lengths"]))
-            rr.send_columns(path, indexes=self._indexes(c), columns=columns, recording=self.rec)
+        self._last_flush, self._pending = time.monotonic(), 0
+        for agent, a in self._agents.items():
+            for sub, c in a.drain().items():
+                if not len(c.seq):
+                    continue
+                idx = [rr.TimeColumn("step", sequence=c.seq)]
+                if np.all(np.isfinite(c.t)):
+                    idx.append(rr.TimeColumn("sim_time", duration=c.t))
+                if c.kind == "scalars":
+                    cols = rr.Scalars.columns(scalars=c.data["scalars"])
+                elif c.kind == "strips":
+                    ones = np.ones(len(c.seq), dtype=np.int64)
+                    cols = rr.LineStrips2D.columns(strips=c.data["strips"]).partition(ones)
+                else:
+                    cols = rr.Points2D.columns(
+                        positions=c.data["positions"], colors=c.data["colors"]
+                    ).partition(c.data["lengths"])
+                rr.send_columns(self._path(agent, sub), indexes=idx, columns=cols,
+                                recording=self.rec)
 
     def close(self) -> None:  # noqa: D102
         if self._closed:
