@@ -263,8 +263,7 @@ class Learner:
         n_old = min(win.total, win.size)
         drop = max(n_old + len(states) - win.size, 0)
         if drop:
-            old, _ = win.ordered()
-            seq = old[: drop + 1]
+            seq = win.oldest(drop + 1)
             np.add.at(self.counts, (seq[:-1], seq[1:]), -1.0)
         chain = np.r_[first, states] if first >= 0 else states
         if len(chain) > 1:

@@ -29,6 +29,7 @@ class ReclusterParams:
     meta_threshold: float = 2.0  # lift above which contexts join a meta-state
     n_levels: int = 2
     em_iter: int = 10
+    em_iter_search: int = 5  # EM iterations per candidate k
     trans_prior: float = 2.0
     entry_prior: float = 2.0
     min_share: float = 0.01  # contexts with less occupancy are pruned
@@ -47,10 +48,15 @@ class Partition:
     info: dict = field(default_factory=dict)
 
 
-def _fit(prev, cur, labels, n_states, p: ReclusterParams):
+def _fit(prev, cur, labels, n_states, p: ReclusterParams, n_iter: int | None = None):
     return fit_models(
-        prev, cur, labels, n_states, n_iter=p.em_iter,
-        trans_prior=p.trans_prior, entry_prior=p.entry_prior,
+        prev,
+        cur,
+        labels,
+        n_states,
+        n_iter=n_iter or p.em_iter,
+        trans_prior=p.trans_prior,
+        entry_prior=p.entry_prior,
     )
 
 
@@ -68,7 +74,9 @@ def _heldout_score(states, node, node_lab, n_states, p: ReclusterParams) -> np.n
     labels = _dense(node_lab[node[: cut - 1]])
     if labels.max() < 0:
         return np.full(len(states) - cut, -np.inf)
-    models, _, _ = _fit(states[: cut - 1], states[1:cut], labels, n_states, p)
+    models, _, _ = _fit(
+        states[: cut - 1], states[1:cut], labels, n_states, p, n_iter=p.em_iter_search
+    )
     stay, sw = models.factors(states[cut - 1 : -1], states[cut:])
     k = models.n_contexts
     _, logz = forward(stay, sw, np.full(k, 1.0 / k))
@@ -87,9 +95,10 @@ def _search_k(score, k_hint: int | None, k_max: int) -> tuple[int, dict[int, flo
             logs[k] = score(k)
         return float(logs[k].mean())
 
-    grid = {k for k in (2, 3, 4, 6, 8, 12, 16) if k <= k_max}
-    if k_hint is not None:
-        grid |= {k for k in (k_hint - 1, k_hint, k_hint + 1) if 2 <= k <= k_max}
+    if k_hint is None:
+        grid = {k for k in (2, 3, 4, 6, 8, 12, 16) if k <= k_max}
+    else:  # around the previous k, plus a coarse look lower to escape early over-splits
+        grid = {k for k in (2, 4, k_hint // 2, k_hint - 1, k_hint, k_hint + 1) if 2 <= k <= k_max}
     best = max(sorted(grid), key=f)
     while True:
         around = [k for k in (best - 1, best, best + 1) if 2 <= k <= k_max]
@@ -127,7 +136,8 @@ def recluster(
     else:
         k, scores = _search_k(
             lambda kk: _heldout_score(states, node, node_labels(kk), n_states, p),
-            k_hint, min(p.k_max, max(2, n_nodes - 1)),
+            k_hint,
+            min(p.k_max, max(2, n_nodes - 1)),
         )
         info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
     labels = _dense(node_labels(k)[node])

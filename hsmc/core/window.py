@@ -42,6 +42,13 @@ class TransitionWindow:
         idx = (self.total - n + np.arange(n)) % self.size
         return self.states[idx].copy(), self.labels[idx].copy()
 
+    def oldest(self, n: int) -> np.ndarray:
+        """The n oldest states in the window (no copy of the rest)."""
+        have = min(self.total, self.size)
+        n = min(n, have)
+        idx = (self.total - have + np.arange(n)) % self.size
+        return self.states[idx]
+
     @property
     def last(self) -> int:
         return int(self.states[(self.total - 1) % self.size]) if self.total else -1

@@ -1,0 +1,113 @@
+"""Evaluation metrics: agreement with the ground truth and prediction cost in bits."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import comb
+
+__all__ = ["adjusted_rand", "eta_squared", "switch_latency", "reference_bits"]
+
+
+def adjusted_rand(truth: np.ndarray, pred: np.ndarray) -> float:
+    """Adjusted Rand index of two labelings (1 = identical partitions, ~0 = chance)."""
+    _, t = np.unique(truth, return_inverse=True)
+    _, p = np.unique(pred, return_inverse=True)
+    table = np.zeros((t.max() + 1, p.max() + 1))
+    np.add.at(table, (t, p), 1)
+    n = len(t)
+    sum_ij = comb(table, 2).sum()
+    sum_a, sum_b = comb(table.sum(1), 2).sum(), comb(table.sum(0), 2).sum()
+    expected = sum_a * sum_b / comb(n, 2)
+    top = 0.5 * (sum_a + sum_b) - expected
+    return 1.0 if top == 0 else float((sum_ij - expected) / top)
+
+
+def eta_squared(labels: np.ndarray, value: np.ndarray) -> float:
+    """Share of the variance of ``value`` explained by the grouping ``labels``."""
+    total = ((value - value.mean()) ** 2).sum()
+    if total == 0:
+        return 1.0
+    _, g = np.unique(labels, return_inverse=True)
+    n = np.bincount(g)
+    means = np.bincount(g, value) / n
+    within = ((value - means[g]) ** 2).sum()
+    return float(1.0 - within / total)
+
+
+def switch_latency(truth: np.ndarray, pred: np.ndarray) -> float:
+    """Median steps from a true configuration change to the next change of the estimate
+    (before the following true change; changes never followed are left out)."""
+    changes = np.flatnonzero(truth[1:] != truth[:-1]) + 1
+    moves = np.flatnonzero(pred[1:] != pred[:-1]) + 1
+    if len(changes) == 0 or len(moves) == 0:
+        return float("nan")
+    nxt = np.searchsorted(moves, changes)
+    ok = nxt < len(moves)
+    lat = moves[nxt[ok]] - changes[ok]
+    limit = np.r_[changes[1:], len(truth)][ok] - changes[ok]
+    lat = lat[lat < limit]
+    return float(np.median(lat)) if len(lat) else float("nan")
+
+
+def _model_bits(states, labels, train, test, n_states, prior=2.0) -> float:
+    """Bits per step of a next-state model per label, fitted on ``train`` steps and
+    scored on ``test`` steps: a duplicate rate plus P(next | current, label) backed off to
+    the label's occupancy (the same smoothing as the learner's context models)."""
+    prev, cur, lab = states[:-1], states[1:], labels[1:]
+    moved = prev != cur
+    tr, te = train[1:], test[1:]
+    p_dup = (np.sum(~moved & tr) + 1.0) / (np.sum(tr) + 2.0)
+    k = int(lab.max()) + 1
+    m = tr & moved
+    counts = np.zeros((k, n_states, n_states))
+    np.add.at(counts, (lab[m], prev[m], cur[m]), 1.0)
+    occ = counts.sum(1) + 1.0  # (k, P) landing counts
+    occ /= occ.sum(1, keepdims=True)
+    rows = counts.sum(2)
+    e = te & moved
+    pl, pp, pc = lab[e], prev[e], cur[e]
+    back = occ[pl, pc] / (1.0 - occ[pl, pp])
+    p = (counts[pl, pp, pc] + prior * back) / (rows[pl, pp] + prior)
+    bits = np.full(int(te.sum()), -np.log2(p_dup))
+    bits[moved[te]] = -np.log2(1.0 - p_dup) - np.log2(p)
+    return float(bits.mean())
+
+
+def reference_bits(states, config, n_states, half) -> tuple[float, float]:
+    """(marginal, oracle) bits per step over steps >= half: a model without contexts,
+    and one told the true configuration; both fitted on the steps before half."""
+    idx = np.arange(len(states))
+    train, test = idx < half, idx >= half
+    zeros = np.zeros(len(states), dtype=np.int64)
+    _, cfg = np.unique(config, return_inverse=True)
+    return (_model_bits(states, zeros, train, test, n_states),
+            _model_bits(states, cfg, train, test, n_states))
+
+
+def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0):
+    """Bits per step over steps >= half of the learner's own model class (sticky
+    switching filter) with per-context models estimated from the TRUE labels of the
+    steps before half: the ceiling for a causal learner, which, unlike a model told the
+    configuration at every step, must pay to notice each switch."""
+    from .contexts import estimate_models
+    from .tracker import track
+
+    moved = np.r_[True, states[1:] != states[:-1]]
+    idx = np.flatnonzero(moved)
+    seq, lab = states[idx], np.unique(config, return_inverse=True)[1][idx]
+    k = int(lab.max()) + 1
+    n_tr = int(np.searchsorted(idx, half))
+    prev, cur, lc = seq[:-1], seq[1:], lab[1:]
+    stay = (lc == lab[:-1])[: n_tr - 1]
+    onehot = np.eye(k)[lc[: n_tr - 1]]
+    models = estimate_models(
+        prev[: n_tr - 1], cur[: n_tr - 1], onehot * stay[:, None], onehot, n_states,
+        switch=float(1.0 - stay.mean()), weights=onehot[~stay].sum(0) + 1.0,
+        trans_prior=trans_prior, entry_prior=entry_prior,
+    )
+    _, lp, _ = track(models, np.full(k, 1.0 / k), prev[n_tr - 1 :], cur[n_tr - 1 :])
+    p_dup = (half - n_tr + 1.0) / (half + 2.0)
+    n_test = len(states) - half
+    n_moves = len(lp)
+    total = -(lp.sum() + n_moves * np.log2(1 - p_dup)) - (n_test - n_moves) * np.log2(p_dup)
+    return float(total / n_test)

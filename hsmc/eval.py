@@ -1,0 +1,168 @@
+"""``hsmc eval``: simulator -> learner in-process, scored against the ground truth and
+against the paper's batch method, on the second half of each run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core.baseline import paper_labels, paper_states
+from .core.learner import Learner, LearnerConfig
+from .core.metrics import (
+    adjusted_rand,
+    eta_squared,
+    filter_oracle_bits,
+    reference_bits,
+    switch_latency,
+)
+from .core.world import PRESETS, WallWorld, preset
+
+__all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
+
+METRICS = (
+    "ari_level1", "ari_top", "bits_per_step", "marginal_bits_per_step",
+    "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
+    "paper_ari_state", "paper_ari_transition", "samples_per_s",
+)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    scenario: str
+    seed: int
+    steps: int = 60000
+    batch: int = 100
+    k: int | None = None
+    sigma_m: float | None = None
+    baseline: bool = True
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-4' -> [0..4]; '1,3,5' -> [1, 3, 5]."""
+    out: list[int] = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    return out
+
+
+def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> dict:
+    """One seeded run; metrics over its second half."""
+    over = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
+    world_cfg = preset(spec.scenario, **over)
+    chunk = WallWorld(world_cfg, seed=spec.seed).step(spec.steps)
+    cfg = learner_config or LearnerConfig()
+    if spec.k is not None:
+        cfg = LearnerConfig(**{**cfg.__dict__, "k": spec.k})
+    learner = Learner(cfg)
+    t0 = time.perf_counter()
+    parts = [learner.learn_many(chunk.motor[i : i + spec.batch], chunk.sensor[i : i + spec.batch])
+             for i in range(0, spec.steps, spec.batch)]
+    elapsed = time.perf_counter() - t0
+    ctx = np.vstack([p.contexts for p in parts])
+    states = np.concatenate([p.states for p in parts])
+    surprise = np.concatenate([p.surprise for p in parts])
+    half = spec.steps // 2
+    h = slice(half, None)
+    continuous = world_cfg.continuous
+    truth = np.digitize(chunk.d, np.linspace(*world_cfg.distance_range, 11)[1:-1]) \
+        if continuous else chunk.config
+    w0 = int(np.argmax(states >= 0))  # reference models learn from the same samples
+    sw, tw = states[w0:], truth[w0:]
+    marginal, oracle = reference_bits(sw, tw, cfg.n_prototypes, half - w0)
+    summary = learner.summary()
+    run = {
+        "scenario": spec.scenario, "seed": spec.seed, "steps": spec.steps,
+        "ari_level1": adjusted_rand(truth[h], ctx[h, 0]),
+        "ari_top": adjusted_rand(truth[h], ctx[h, -1]),
+        "contexts_found": [len(lv["contexts"]) for lv in summary["levels"]],
+        "bits_per_step": float(np.mean(surprise[h])),
+        "marginal_bits_per_step": marginal,
+        "oracle_bits_per_step": oracle,
+        "filter_oracle_bits_per_step": filter_oracle_bits(sw, tw, cfg.n_prototypes, half - w0),
+        "switch_latency": switch_latency(truth[h], ctx[h, -1]),
+        "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
+        "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
+        "samples_per_s": spec.steps / elapsed,
+        "paper_ari_state": None, "paper_ari_transition": None,
+    }
+    if spec.baseline and not continuous:
+        x = np.hstack([chunk.motor, chunk.sensor])
+        s = paper_states(x, cfg.n_prototypes, seed=spec.seed)
+        k = world_cfg.n_configs
+        run["paper_ari_state"] = adjusted_rand(truth[h], paper_labels(s, k)[h])
+        run["paper_ari_transition"] = adjusted_rand(
+            truth[h], paper_labels(s, k, level="transition")[h])
+    return run
+
+
+def median(runs: list[dict]) -> dict:
+    out: dict = {}
+    for key in METRICS:
+        vals = [r[key] for r in runs if r.get(key) is not None and np.isfinite(r[key])]
+        out[key] = float(np.median(vals)) if vals else None
+    found = np.array([r["contexts_found"] for r in runs])
+    out["contexts_found"] = np.median(found, axis=0).tolist()
+    return out
+
+
+def evaluate(scenario: str, seeds: list[int], **kw) -> dict:
+    runs = [evaluate_run(RunSpec(scenario, s, **kw)) for s in seeds]
+    return {"runs": runs, "median": median(runs)}
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, list):
+        return "/".join(f"{x:g}" for x in v)
+    return f"{v:.3f}" if abs(v) < 100 else f"{v:,.0f}"
+
+
+def _table(result: dict) -> str:
+    cols = ["seed", "ari_level1", "ari_top", "contexts_found", "bits_per_step",
+            "marginal_bits_per_step", "oracle_bits_per_step", "filter_oracle_bits_per_step",
+            "switch_latency", "eta2",
+            "paper_ari_state", "paper_ari_transition", "samples_per_s"]
+    rows = [[str(r["seed"])] + [_fmt(r[c]) for c in cols[1:]] for r in result["runs"]]
+    rows.append(["median"] + [_fmt(result["median"].get(c)) for c in cols[1:]])
+    short = ["seed", "ari_l1", "ari_top", "found", "bits", "marginal", "oracle", "f_oracle",
+             "latency",
+             "eta2", "paper_st", "paper_tr", "samples/s"]
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(short)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(short, widths, strict=True))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError:
+        print(f"hsmc eval: bad --seeds {args.seeds!r} (use 0-4 or 1,2,3)", file=sys.stderr)
+        return 2
+    result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
+                      sigma_m=args.sigma_m, baseline=not args.no_baseline)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.scenario} ({args.steps} steps, second half scored)")
+        print(_table(result))
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="score the learner on the simulator vs ground truth")
+    p.add_argument("--scenario", choices=sorted(PRESETS), default="translate5")
+    p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 1,3,5")
+    p.add_argument("--steps", type=int, default=60000)
+    p.add_argument("--k", type=int, default=None, help="fix the number of level-1 contexts")
+    p.add_argument("--sigma-m", type=float, default=None, help="override the motor step")
+    p.add_argument("--no-baseline", action="store_true", help="skip the paper's method")
+    p.add_argument("--json", action="store_true", help="one JSON object: runs, median")
+    p.set_defaults(func=run)
