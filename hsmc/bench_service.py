@@ -1,0 +1,274 @@
+"""Service benchmark (issue 3 section 5): ``python -m hsmc.bench_service``.
+
+1. Throughput: the same samples learned in-process with ``learn_many`` (batches of 100) and
+   end to end through ``hsmc learn`` (publisher process -> learner process -> estimates back
+   to this process, protobuf, batches of 100). Reported as samples/s and their ratio, both
+   measured in this one run so machine load affects both alike.
+2. Latency: single samples published at 1 kHz from this process, sample -> estimate latency
+   (p50, p99, max) over a window that contains re-clusterings.
+
+Run on an otherwise idle machine; the numbers are reported, not asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _session(connect: str) -> Any:
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([connect]))
+    return zenoh.open(conf)
+
+
+def _hsmc(*args: str) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "hsmc", *args],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def _wait_learner(session: Any, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(r.ok for r in session.liveliness().get("hsmc/_alive/learner/*", timeout=1.0)):
+            time.sleep(0.3)
+            return
+        time.sleep(0.1)
+    raise RuntimeError("learner did not come up")
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        k, _, v = item.partition("=")
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
+def _set_flags(items: list[str]) -> list[str]:
+    return [f for item in items for f in ("--set", item)]
+
+
+def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
+    """learn_many samples/s on the stream the simulator publishes (same config as the
+    service: background re-clustering)."""
+    from .core.learner import Learner
+    from .core.world import WallWorld, preset
+
+    c = WallWorld(preset(scenario), seed=seed).step(steps)
+    with ThreadPoolExecutor(1) as ex:
+        learner = Learner(executor=ex, **_overrides(list(sets)))
+        done = []
+        for i in range(0, steps, batch):
+            learner.learn_many(c.motor[i : i + batch], c.sensor[i : i + batch])
+            done.append(time.perf_counter())
+        # first batch to last, as measured end to end (excludes process start-up)
+        return (steps - batch) / (done[-1] - done[0])
+
+
+def end_to_end_rate(
+    scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()
+) -> float:
+    """Samples/s from the first to the last estimate message seen by this process."""
+    from . import wire
+
+    ep = f"tcp/127.0.0.1:{_port()}"
+    flags = ["--no-multicast-scouting"]
+    learner = _hsmc("learn", "-l", ep, *flags, "--max-samples", str(steps), *_set_flags(sets))
+    sim = None
+    times: list[float] = []
+    counts: list[int] = []
+    try:
+        with _session(ep) as s:
+            done = threading.Event()
+
+            def on_est(sample: Any) -> None:
+                times.append(time.perf_counter())
+                n = len(
+                    wire.decode_estimates(sample.payload.to_bytes(), str(sample.encoding))["seq"]
+                )
+                counts.append(n)
+                if sum(counts) >= steps:
+                    done.set()
+
+            with s.declare_subscriber("hsmc/bench/estimates", on_est):
+                _wait_learner(s)
+                sim = _hsmc(
+                    "sim",
+                    "-e",
+                    ep,
+                    *flags,
+                    "--agent",
+                    "bench",
+                    "--scenario",
+                    scenario,
+                    "--seed",
+                    str(seed),
+                    "--steps",
+                    str(steps),
+                    "--batch",
+                    str(batch),
+                    "--max-rate",
+                    "--no-truth",
+                )
+                done.wait(timeout=600)
+    finally:
+        for p in (sim, learner):
+            if p is not None:
+                try:
+                    p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+    if sum(counts) < steps or len(times) < 2:
+        raise RuntimeError(f"only {sum(counts)} of {steps} estimates arrived")
+    return (steps - counts[0]) / (times[-1] - times[0])
+
+
+def latency(
+    scenario: str, seed: int, steps: int, rate: float, sets: list[str] = ()
+) -> dict[str, float]:
+    """Single-sample publishing at ``rate`` Hz; latency = estimate arrival - publish time."""
+    import zenoh
+
+    from . import wire
+    from .core.world import WallWorld, preset
+    from .types import SampleBatch
+
+    c = WallWorld(preset(scenario), seed=seed).step(steps)
+    ep = f"tcp/127.0.0.1:{_port()}"
+    learner = _hsmc(
+        "learn",
+        "-l",
+        ep,
+        "--no-multicast-scouting",
+        "--max-samples",
+        str(steps),
+        *_set_flags(sets),
+    )
+    sent = np.full(steps, np.nan)
+    recv: list[tuple[float, bytes, str]] = []
+    events: list[bytes] = []
+    try:
+        with _session(ep) as s:
+            done = threading.Event()
+
+            def on_est(sample: Any) -> None:
+                recv.append((time.perf_counter(), sample.payload.to_bytes(), str(sample.encoding)))
+                if len(recv) >= steps:
+                    done.set()
+
+            with (
+                s.declare_subscriber("hsmc/lat/estimates", on_est),
+                s.declare_subscriber(
+                    "hsmc/lat/events", lambda x: events.append(x.payload.to_bytes())
+                ),
+            ):
+                _wait_learner(s)
+                pub = s.declare_publisher(
+                    "hsmc/lat/samples",
+                    encoding=wire.SAMPLES_PROTOBUF,
+                    congestion_control=zenoh.CongestionControl.BLOCK,
+                )
+                msgs = [
+                    wire.encode_samples(
+                        SampleBatch(
+                            c.seq[i : i + 1],
+                            c.t[i : i + 1],
+                            c.motor[i : i + 1],
+                            c.sensor[i : i + 1],
+                        )
+                    )
+                    for i in range(steps)
+                ]
+                t0 = time.perf_counter()
+                for i in range(steps):
+                    delay = t0 + i / rate - time.perf_counter()
+                    if delay > 0:
+                        time.sleep(delay)
+                    sent[i] = time.perf_counter()
+                    pub.put(msgs[i])
+                done.wait(timeout=60)
+                pub.undeclare()
+    finally:
+        try:
+            learner.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            learner.kill()
+    lat = []
+    for t, payload, enc in recv:
+        for q in wire.decode_estimates(payload, enc)["seq"].tolist():
+            lat.append(t - sent[q])
+    ms = np.asarray(lat) * 1e3
+    kinds = [json.loads(e).get("kind") for e in events]
+    return {
+        "n": len(ms),
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "max_ms": float(ms.max()),
+        "reclusterings": kinds.count("recluster"),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hsmc.bench_service", description=__doc__)
+    p.add_argument("--scenario", default="translate5")
+    p.add_argument("--steps", type=int, default=40_000, help="throughput run length")
+    p.add_argument("--latency-steps", type=int, default=6_000, help="1 kHz run length")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="LearnerConfig override, applied to every run",
+    )
+    a = p.parse_args(argv)
+    if a.sets:
+        print("learner overrides:", " ".join(a.sets))
+    inprocess_rate(a.scenario, a.seed + 1, 5000, 100, a.sets)  # warm imports and caches
+    inproc = inprocess_rate(a.scenario, a.seed, a.steps, 100, a.sets)
+    e2e = end_to_end_rate(a.scenario, a.seed, a.steps, 100, a.sets)
+    print(f"throughput ({a.steps} samples, batches of 100, protobuf):")
+    print(f"  in-process learn_many  {inproc:12,.0f} samples/s")
+    print(f"  end to end hsmc learn  {e2e:12,.0f} samples/s   ratio {e2e / inproc:.2f}")
+    lat = latency(a.scenario, a.seed, a.latency_steps, 1000.0, a.sets)
+    print(
+        f"latency at 1 kHz, single samples ({lat['n']} samples, "
+        f"{lat['reclusterings']} re-clusterings in the window):"
+    )
+    print(f"  p50 {lat['p50_ms']:.2f} ms   p99 {lat['p99_ms']:.2f} ms   max {lat['max_ms']:.1f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
