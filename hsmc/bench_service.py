@@ -154,8 +154,13 @@ def end_to_end_rate(
 
 
 def latency(
-    scenario: str, seed: int, steps: int, rate: float, sets: list[str] = ()
-) -> dict[str, float]:
+    scenario: str,
+    seed: int,
+    steps: int,
+    rate: float,
+    sets: list[str] = (),
+    warm_until: int = 2000,
+) -> dict[str, Any]:
     """Single-sample publishing at ``rate`` Hz; latency = estimate arrival - publish time."""
     import zenoh
 
@@ -223,18 +228,24 @@ def latency(
             learner.wait(timeout=30)
         except subprocess.TimeoutExpired:
             learner.kill()
-    lat = []
+    lat = np.full(steps, np.nan)
     for t, payload, enc in recv:
         for q in wire.decode_estimates(payload, enc)["seq"].tolist():
-            lat.append(t - sent[q])
-    ms = np.asarray(lat) * 1e3
-    kinds = [json.loads(e).get("kind") for e in events]
+            lat[q] = t - sent[q]
+    ms = lat * 1e3
+    evs = [json.loads(e) for e in events]
+    rec = [e.get("sample") for e in evs if e.get("kind") == "recluster"]
+    after = ms[warm_until:]  # past the warm-up (prototype initialisation, first imports)
     return {
-        "n": len(ms),
-        "p50_ms": float(np.percentile(ms, 50)),
-        "p99_ms": float(np.percentile(ms, 99)),
-        "max_ms": float(ms.max()),
-        "reclusterings": kinds.count("recluster"),
+        "n": int(np.isfinite(ms).sum()),
+        "p50_ms": float(np.nanpercentile(ms, 50)),
+        "p99_ms": float(np.nanpercentile(ms, 99)),
+        "max_ms": float(np.nanmax(ms)),
+        "max_at": int(np.nanargmax(ms)),
+        "p50_after_ms": float(np.nanpercentile(after, 50)),
+        "p99_after_ms": float(np.nanpercentile(after, 99)),
+        "max_after_ms": float(np.nanmax(after)),
+        "reclusterings": rec,
     }
 
 
@@ -242,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m hsmc.bench_service", description=__doc__)
     p.add_argument("--scenario", default="translate5")
     p.add_argument("--steps", type=int, default=40_000, help="throughput run length")
-    p.add_argument("--latency-steps", type=int, default=6_000, help="1 kHz run length")
+    p.add_argument("--latency-steps", type=int, default=12_000, help="1 kHz run length")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--set",
@@ -263,10 +274,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  end to end hsmc learn  {e2e:12,.0f} samples/s   ratio {e2e / inproc:.2f}")
     lat = latency(a.scenario, a.seed, a.latency_steps, 1000.0, a.sets)
     print(
-        f"latency at 1 kHz, single samples ({lat['n']} samples, "
-        f"{lat['reclusterings']} re-clusterings in the window):"
+        f"latency at 1 kHz, single samples ({lat['n']} samples; re-clusterings took effect "
+        f"at samples {lat['reclusterings']}):"
     )
-    print(f"  p50 {lat['p50_ms']:.2f} ms   p99 {lat['p99_ms']:.2f} ms   max {lat['max_ms']:.1f} ms")
+    print(
+        f"  whole run         p50 {lat['p50_ms']:.2f} ms  p99 {lat['p99_ms']:.2f} ms  "
+        f"max {lat['max_ms']:.1f} ms (sample {lat['max_at']})"
+    )
+    print(
+        f"  after sample 2000 p50 {lat['p50_after_ms']:.2f} ms  p99 {lat['p99_after_ms']:.2f}"
+        f" ms  max {lat['max_after_ms']:.1f} ms"
+    )
     return 0
 
 
