@@ -2,6 +2,6 @@
 
 __version__ = "0.1.0"
 
-from .core.learner import Estimate, Learner, LearnerConfig  # noqa: E402
+from .learner import Estimate, InlineExecutor, Learner, LearnerConfig  # noqa: E402
 
-__all__ = ["Learner", "LearnerConfig", "Estimate", "__version__"]
+__all__ = ["Learner", "LearnerConfig", "Estimate", "InlineExecutor", "__version__"]

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.baseline import paper_labels, paper_states
-from .core.learner import Learner, LearnerConfig
 from .core.metrics import (
     adjusted_rand,
     eta_squared,
@@ -21,6 +20,7 @@ from .core.metrics import (
     switch_latency,
 )
 from .core.world import PRESETS, WallWorld, preset
+from .learner import Learner, LearnerConfig
 
 __all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
 

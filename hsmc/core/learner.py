@@ -118,6 +118,8 @@ class Learner:
         self.n_duplicates = 0
         self.last_state = -1
         self.counts = np.zeros((cfg.n_prototypes, cfg.n_prototypes))
+        self.marginal = self.counts.copy()  # counts as of the last block boundary
+        self.p_dup = 0.5  # duplicate rate as of the last block boundary
         self._warm: list[np.ndarray] = []
         self._block_x: list[np.ndarray] = []
         self._block_s: list[np.ndarray] = []
@@ -145,7 +147,7 @@ class Learner:
         i = 0
         while i < len(x):
             if not self.protos.ready:
-                room = self.config.warmup - len(self._warm)
+                room = self.config.warmup - sum(len(w) for w in self._warm)
                 chunk = x[i : i + room]
                 parts.append(self._warmup(chunk))
             else:
@@ -194,11 +196,13 @@ class Learner:
             self._append(seq, np.full((len(seq), self.n_levels), -1))
             self.n_transitions += len(seq) - 1
             self.last_state = int(states[-1])
+            self.marginal = self.counts.copy()
+            self.p_dup = (self.n_duplicates + 1.0) / (len(states) + 1.0)
         return self._empty(n)
 
     def _block(self, x: np.ndarray) -> Estimate:
         cfg = self.config
-        p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
+        p_dup = self.p_dup
         states = self.protos.classify(x)
         prevs = np.r_[self.last_state, states[:-1]]
         move = states != prevs
@@ -233,14 +237,21 @@ class Learner:
         self._block_s.append(states)
         self.n_samples += n
         if self.n_samples % cfg.block == 0:
-            self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
-            self._block_x, self._block_s = [], []
+            self._end_block()
         return self._assemble(n, states, move, post_idx, posts, bits, vers, ctxs, start, p_dup)
+
+    def _end_block(self) -> None:
+        """Block boundary: prototype updates and the statistics frozen for the next block."""
+        self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
+        self._block_x, self._block_s = [], []
+        self.p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
+        if self.partition is None:
+            self.marginal = self.counts.copy()
 
     def _filter(self, prev: np.ndarray, cur: np.ndarray):
         """Posteriors, log2 predictive probabilities and contexts per level."""
         if self.partition is None:
-            c = self.counts
+            c = self.marginal
             row = c[prev].sum(1)
             lp = np.log2((c[prev, cur] + 1.0 / (c.shape[0] - 1)) / (row + 1.0))
             return np.zeros((len(cur), 0)), lp, np.full((len(cur), self.n_levels), -1)
