@@ -69,6 +69,22 @@ def make_blueprint(trail: int = 1000) -> Any:
     )
 
 
+def _check_viewer(url: str, timeout: float = 1.0) -> None:
+    """Fail fast (ValueError) when no viewer listens at ``url``: rerun itself would retry
+    silently and then stall shutdown for about ten seconds."""
+    import socket
+    from urllib.parse import urlparse
+
+    u = urlparse(url)
+    if u.scheme not in ("rerun", "rerun+http", "rerun+https") or not u.hostname:
+        raise ValueError(f"rerun viewer URL must look like rerun+http://HOST:9876/proxy: {url!r}")
+    try:
+        socket.create_connection((u.hostname, u.port or 9876), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(f"no rerun viewer at {url} ({exc.strerror or exc}); start one "
+                         "with `rerun`") from None
+
+
 class RerunSink:
     """A :class:`~hsmc.sinks.base.Sink` logging a run to a ``.rrd`` file and/or a viewer.
 
@@ -105,6 +121,7 @@ class RerunSink:
             sinks.append(rr.FileSink(path))
             blueprint.save(self.app_id, os.path.splitext(path)[0] + ".rbl")
         if connect is not None:
+            _check_viewer(connect)
             sinks.append(rr.GrpcSink(connect))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint)
         self.rec.send_recording_name(f"hsmc run {self.run_id}")
@@ -112,6 +129,7 @@ class RerunSink:
         self._agents: dict[str, AgentBuffer] = {}
         self._named: set[str] = set()
         self._pending = 0
+        self._inspect_failed = False
         self._last_flush = time.monotonic()
         self._closed = False
 
@@ -174,7 +192,9 @@ class RerunSink:
         try:
             info = learner.inspect()
         except Exception as exc:  # inspection must never stop the service
-            log.warning("learner.inspect() failed: %s", exc)
+            log.log(logging.DEBUG if self._inspect_failed else logging.WARNING,
+                    "learner.inspect() failed: %s", exc)
+            self._inspect_failed = True
             return
         self._set_time(a)
         protos = np.asarray(info.get("prototypes", np.zeros((0, 2))), dtype=np.float64)
@@ -246,5 +266,12 @@ class RerunSink:
         try:
             self._flush()
         finally:
-            self.rec.flush()
-            self.rec.disconnect()
+            # bounded: an unreachable viewer must not hold up a SIGTERM shutdown
+            try:
+                self.rec.flush(timeout_sec=2.0)
+            except Exception as exc:
+                log.warning("rerun: could not flush everything: %s", exc)
+            try:
+                self.rec.disconnect()
+            except Exception as exc:
+                log.warning("rerun: disconnect failed: %s", exc)
