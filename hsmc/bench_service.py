@@ -75,7 +75,11 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def _set_flags(items: list[str]) -> list[str]:
-    return [f for item in items for f in ("--set", item)]
+    flags = [f for item in items for f in ("--set", item)]
+    return flags + ["--recluster", RECLUSTER[0]]
+
+
+RECLUSTER = ["thread"]  # the service's --recluster choice for this run
 
 
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
@@ -263,7 +267,9 @@ def main(argv: list[str] | None = None) -> int:
         metavar="FIELD=VALUE",
         help="LearnerConfig override, applied to every run",
     )
+    p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     a = p.parse_args(argv)
+    RECLUSTER[0] = a.recluster
     if a.sets:
         print("learner overrides:", " ".join(a.sets))
     inprocess_rate(a.scenario, a.seed + 1, 5000, 100, a.sets)  # warm imports and caches

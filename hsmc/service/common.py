@@ -9,7 +9,7 @@ import dataclasses
 import json
 import logging
 import uuid
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 __all__ = [
@@ -38,9 +38,11 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
         help="set a LearnerConfig field (VALUE parsed as JSON when possible), repeatable",
     )
     g.add_argument(
-        "--no-background",
-        action="store_true",
-        help="re-cluster inline instead of on a background thread (same estimates, slower)",
+        "--recluster",
+        choices=["thread", "process", "inline"],
+        default="thread",
+        help="where re-clustering runs: a background thread (default), a background process "
+        "(no GIL contention with learning; best latency) or inline. Estimates are identical.",
     )
 
 
@@ -71,18 +73,33 @@ def learner_config(items: list[str]) -> Any:
         raise ValueError(f"--set: {exc}") from None
 
 
+def _worker_init() -> None:
+    """Re-clustering worker process: leave SIGINT/SIGTERM to the service, which shuts the
+    pool down itself (a Ctrl-C reaching the worker would break the pending job)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 class LearnerPool:
-    """Creates and loads learners sharing one background re-clustering thread.
+    """Creates and loads learners sharing one background re-clustering executor.
 
     The library makes re-clusterings take effect at a deterministic transition count, so
     using the executor changes speed, never estimates.
     """
 
-    def __init__(self, config: Any, background: bool = True) -> None:
+    def __init__(self, config: Any, recluster: str = "thread") -> None:
         self.config = config
-        self.executor = (
-            ThreadPoolExecutor(1, thread_name_prefix="recluster") if background else None
-        )
+        self.executor: Any = None
+        if recluster == "thread":
+            self.executor = ThreadPoolExecutor(1, thread_name_prefix="recluster")
+        elif recluster == "process":
+            import multiprocessing
+
+            # forkserver: never fork a process holding zenoh's runtime threads
+            ctx = multiprocessing.get_context("forkserver")
+            self.executor = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
 
     def new(self, agent: str = "") -> Any:
         from ..core.learner import Learner

@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
 
     stop = StopFlag().install()
     try:
-        pool = LearnerPool(learner_config(args.learner_set), background=not args.no_background)
+        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
     except ValueError as exc:
         print(f"hsmc demo: {exc}", file=sys.stderr)
         return 2

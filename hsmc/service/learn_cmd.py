@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         print("hsmc learn: --resume needs --checkpoint DIR", file=sys.stderr)
         return 2
     try:
-        pool = LearnerPool(learner_config(args.learner_set), background=not args.no_background)
+        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
     except ValueError as exc:
         print(f"hsmc learn: {exc}", file=sys.stderr)
         return 2
