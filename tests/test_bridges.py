@@ -81,3 +81,18 @@ def test_replay_rejects_bad_remap(bad: str) -> None:
         cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=30,
     )
     assert res.returncode == 2 and "Traceback" not in res.stderr and "--remap" in res.stderr
+
+
+def test_record_stops_after_max_duration_with_a_valid_file(tmp_path: Path) -> None:
+    out = tmp_path / "empty.mcap"
+    res = subprocess.run(
+        [sys.executable, "-m", "hsmc", "record", "-k", "hsmc/nobody/**", "-o", str(out),
+         "--max-duration", "0.5", *ZARGS, "-l", "tcp/127.0.0.1:27434"],
+        cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=30,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "recorded 0 messages" in res.stderr
+    from hsmc.recording.mcap_cmd import info
+
+    d = info(str(out))
+    assert d["messages"] == 0 and d["metadata"]["hsmc.record"]["keys"] == '["hsmc/nobody/**"]'
