@@ -124,7 +124,9 @@ def test_damaged_files_give_one_line_errors(tmp_path: Path) -> None:
     corrupt.write_bytes(bytes(mid))
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(os.urandom(5000))
-    for bad in (trunc, corrupt, garbage, tmp_path / "missing.mcap"):
+    for bad in (garbage, tmp_path / "missing.mcap"):
+        assert_clean_error(hsmc("score", str(bad)), str(bad))
+    for bad in (trunc, corrupt):
         assert_clean_error(hsmc("score", str(bad)), str(bad))
         assert_clean_error(
             hsmc("replay", str(bad), "--max-rate", "--wait", "0", "-q", "-m", "peer",

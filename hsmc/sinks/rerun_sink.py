@@ -49,7 +49,10 @@ def make_blueprint(trail: int = 1000) -> Any:
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                rrb.Spatial2DView(origin="/world", name="world (truth)"),
+                rrb.Spatial2DView(
+                    origin="/world", name="world (truth)",
+                    visual_bounds=rrb.VisualBounds2D(x_range=[-1.0, 7.0], y_range=[-4.0, 4.0]),
+                ),
                 rrb.Spatial2DView(origin="/sensorimotor", name="sensorimotor space"),
                 rrb.Spatial3DView(origin="/spectral", name="spectral space (level 1)"),
                 rrb.TensorView(
