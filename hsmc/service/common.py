@@ -111,10 +111,14 @@ class LearnerPool:
     def load(self, path: str) -> Any:
         from ..core.learner import Learner
 
-        learner = Learner.load(path)
-        if self.executor is not None and hasattr(learner, "executor"):
+        if self.executor is None:
+            return Learner.load(path)
+        try:  # a pending re-clustering is re-submitted on load: give it our executor
+            return Learner.load(path, executor=self.executor)
+        except TypeError:
+            learner = Learner.load(path)
             learner.executor = self.executor
-        return learner
+            return learner
 
     def close(self) -> None:
         if self.executor is not None:
