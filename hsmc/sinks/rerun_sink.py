@@ -41,7 +41,8 @@ __all__ = ["RerunSink", "context_colors", "make_blueprint"]
 
 log = logging.getLogger(__name__)
 
-def make_blueprint(trail: int = 1000) -> Any:
+
+def make_blueprint() -> Any:
     """The default layout: world, sensorimotor, spectral and transition views on top, the
     tracking plots below, the event log at the bottom."""
     import rerun.blueprint as rrb
@@ -118,7 +119,7 @@ class RerunSink:
         self.trail, self.flush_seconds = int(trail), float(flush_seconds)
         self.path = path
         self.rec = rr.RecordingStream(self.app_id, recording_id=self.run_id)
-        blueprint = make_blueprint(self.trail)
+        blueprint = make_blueprint()
         sinks = []
         if path is not None:
             sinks.append(rr.FileSink(path))
@@ -128,7 +129,6 @@ class RerunSink:
             sinks.append(rr.GrpcSink(connect))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint)
         self.rec.send_recording_name(f"hsmc run {self.run_id}")
-        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
         self._agents: dict[str, AgentBuffer] = {}
         self._named: set[str] = set()
         self._pending = 0
