@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..recording.rerun_views import AgentBuffer, context_colors
+from ..recording.rerun_views import AgentBuffer, Column, context_colors
 
 if TYPE_CHECKING:
     from ..core.learner import Estimate, Learner
@@ -133,6 +133,7 @@ class RerunSink:
         self._named: set[str] = set()
         self._pending = 0
         self._inspect_failed = False
+        self._send_failed = 0
         self._last_flush = time.monotonic()
         self._closed = False
 
@@ -241,26 +242,34 @@ class RerunSink:
         return path
 
     def _flush(self) -> None:
-        rr = self._rr
         self._last_flush, self._pending = time.monotonic(), 0
         for agent, a in self._agents.items():
-            for sub, c in a.drain().items():
-                if not len(c.seq):
-                    continue
-                idx = [rr.TimeColumn("step", sequence=c.seq)]
-                if np.all(np.isfinite(c.t)):
-                    idx.append(rr.TimeColumn("sim_time", duration=c.t))
-                if c.kind == "scalars":
-                    cols = rr.Scalars.columns(scalars=c.data["scalars"])
-                elif c.kind == "strips":
-                    ones = np.ones(len(c.seq), dtype=np.int64)
-                    cols = rr.LineStrips2D.columns(strips=c.data["strips"]).partition(ones)
-                else:
-                    cols = rr.Points2D.columns(
-                        positions=c.data["positions"], colors=c.data["colors"]
-                    ).partition(c.data["lengths"])
-                rr.send_columns(self._path(agent, sub), indexes=idx, columns=cols,
-                                recording=self.rec)
+            try:
+                self._send(agent, a.drain())
+            except Exception as exc:  # logging must never stop the service
+                self._send_failed += 1
+                log.log(logging.DEBUG if self._send_failed > 1 else logging.WARNING,
+                        "rerun: dropped a flush for agent %s (%s)", agent, exc)
+
+    def _send(self, agent: str, columns: dict[str, Column]) -> None:
+        """One ``send_columns`` per entity with rows since the last flush."""
+        rr = self._rr
+        for sub, c in columns.items():
+            if not len(c.seq):
+                continue
+            idx = [rr.TimeColumn("step", sequence=c.seq)]
+            if np.all(np.isfinite(c.t)):
+                idx.append(rr.TimeColumn("sim_time", duration=c.t))
+            if c.kind == "scalars":
+                data = rr.Scalars.columns(scalars=c.data["scalars"])
+            elif c.kind == "strips":
+                ones = np.ones(len(c.seq), dtype=np.int64)
+                data = rr.LineStrips2D.columns(strips=c.data["strips"]).partition(ones)
+            else:
+                data = rr.Points2D.columns(
+                    positions=c.data["positions"], colors=c.data["colors"]
+                ).partition(c.data["lengths"])
+            rr.send_columns(self._path(agent, sub), indexes=idx, columns=data, recording=self.rec)
 
     def close(self) -> None:  # noqa: D102
         if self._closed:
