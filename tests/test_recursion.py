@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from hsmc.core import recursion
 from hsmc.core.recursion import backward, forward
 
 
@@ -36,3 +37,15 @@ def test_blocked_recursions_match_the_plain_loop(n):
 def test_zero_likelihood_raises():
     with pytest.raises(FloatingPointError):
         forward(np.zeros((3, 2)), np.zeros((3, 2)), np.array([0.5, 0.5]))
+
+
+@pytest.mark.parametrize("n", [30, 2000])
+def test_numpy_fallbacks_match_the_compiled_path(n):
+    rng = np.random.default_rng(n)
+    a, b = rng.random((n, 4)) * 0.9, rng.random((n, 4)) * 0.05
+    d, x0 = np.ones_like(a), np.full(4, 0.25)
+    ref, ref_z = recursion._run(a, b, d, x0)
+    for impl in (recursion._loop, recursion._blocked):
+        post, logz = impl(a, b, d, x0)
+        np.testing.assert_allclose(post, ref, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(logz, ref_z, rtol=1e-10, atol=1e-12)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.cluster.vq import kmeans2
+from scipy.linalg import qr, svd
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
 
@@ -77,17 +78,33 @@ def choose_k(values: np.ndarray, k_min: int = 2, k_max: int | None = None) -> in
     return int(k_min + np.argmax(gaps))
 
 
-def njw_labels(vectors: np.ndarray, k: int, *, seed: int = 0, n_init: int = 4) -> np.ndarray:
-    """k-means on the row-normalized leading k eigenvectors (best of n_init seeded runs)."""
+def cluster_qr(v: np.ndarray) -> np.ndarray:
+    """Deterministic cluster assignment of a spectral embedding by column-pivoted QR
+    (Damle, Minden and Ying), as in scikit-learn's ``assign_labels="cluster_qr"``."""
+    k = v.shape[1]
+    _, _, piv = qr(v.T, pivoting=True, mode="economic")
+    ut, _, vt = svd(v[piv[:k], :].T)
+    return np.abs(v @ (ut @ vt.conj())).argmax(axis=1)
+
+
+def njw_labels(vectors: np.ndarray, k: int, *, seed: int = 0, n_init: int = 1) -> np.ndarray:
+    """Labels of the row-normalized leading k eigenvectors: cluster_qr, polished by
+    k-means from its centroids (plus ``n_init - 1`` seeded k-means++ restarts; the
+    lowest within-cluster cost wins)."""
     u = vectors[:, :k]
     v = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
     if k <= 1:
         return np.zeros(len(v), dtype=np.int64)
+    init = cluster_qr(v)
+    starts = [np.vstack([v[init == j].mean(0) if np.any(init == j) else v[j] for j in range(k)])]
     best, best_cost = None, np.inf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # an emptied cluster is handled by the restarts
         for r in range(n_init):
-            cent, lab = kmeans2(v, k, minit="++", seed=seed + r)
+            if r < len(starts):
+                cent, lab = kmeans2(v, starts[r], minit="matrix", iter=20)
+            else:
+                cent, lab = kmeans2(v, k, minit="++", seed=seed + r)
             cost = float(((v - cent[lab]) ** 2).sum())
             if cost < best_cost:
                 best, best_cost = lab, cost
