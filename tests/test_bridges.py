@@ -96,3 +96,41 @@ def test_record_stops_after_max_duration_with_a_valid_file(tmp_path: Path) -> No
 
     d = info(str(out))
     assert d["messages"] == 0 and d["metadata"]["hsmc.record"]["keys"] == '["hsmc/nobody/**"]'
+
+
+@pytest.mark.skipif(not (ROOT / "hsmc" / "service" / "learn_cmd.py").exists(),
+                    reason="hsmc learn (service issue) not available")
+def test_replay_into_live_learner_equals_offline_learning(tmp_path: Path) -> None:
+    src = ROOT / "recordings" / "fixtures" / "translate5.mcap"
+    live, offline = tmp_path / "live.mcap", tmp_path / "offline.mcap"
+    learner = subprocess.Popen(
+        [sys.executable, "-m", "hsmc", "learn", "--agent", "sim", "--max-samples", "5000",
+         "--mcap", str(live), *ZARGS, "-l", "tcp/127.0.0.1:27435"],
+        cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        rep = subprocess.run(
+            [sys.executable, "-m", "hsmc", "replay", str(src), "--max-rate", "--wait", "20",
+             "--topics", "/hsmc/sim/samples", "-q", *ZARGS, "-e", "tcp/127.0.0.1:27435"],
+            cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60,
+        )
+        assert rep.returncode == 0, rep.stderr
+        _, err = learner.communicate(timeout=60)
+    finally:
+        if learner.poll() is None:
+            learner.kill()
+            learner.wait(timeout=10)
+    assert learner.returncode == 0, err
+    res = subprocess.run(
+        [sys.executable, "-m", "hsmc", "learn", "--input", str(src), "--max-samples", "5000",
+         "--mcap", str(offline)],
+        cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60,
+    )
+    assert res.returncode == 0, res.stderr
+
+    def estimates(p: Path) -> list[bytes]:
+        return [m for k, m, _ in messages(p) if k == "hsmc/sim/estimates"]
+
+    off, got = estimates(offline), estimates(live)
+    assert len(off) == 50 and len(got) >= 50  # the live learner may drain its queue first
+    assert got[:50] == off  # byte-identical estimates live and offline
