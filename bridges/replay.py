@@ -19,6 +19,7 @@ from hsmc.recording.source import (
     McapFileError,
     channel_encoding,
     channel_key,
+    is_derived,
     iter_mcap,
     open_summary,
 )
@@ -55,7 +56,8 @@ def _plan(path: str, topics: list[str] | None) -> tuple[int, int, list[tuple[str
         s = reader.get_summary()
         wanted = None if topics is None else {"/" + t.lstrip("/") for t in topics}
         counts = dict(s.statistics.channel_message_counts) if s.statistics else {}
-        chans = [c for c in s.channels.values() if wanted is None or c.topic in wanted]
+        chans = [c for c in s.channels.values()
+                 if (wanted is None or c.topic in wanted) and not is_derived(c)]
         start = int(s.statistics.message_start_time) if s.statistics else 0
         pairs = [(channel_key(c), channel_encoding(c, s.schemas.get(c.schema_id))) for c in chans]
         return sum(int(counts.get(c.id, 0)) for c in chans), start, pairs

@@ -77,7 +77,10 @@ def test_mcap_sink_channels_schemas_metadata_events(tmp_path: Path) -> None:
         r = make_reader(f)
         s = r.get_summary()
         chans = {(c.topic, c.message_encoding): c for c in s.channels.values()}
-        assert {t for t, _ in chans} == {"/hsmc/a1/samples", "/hsmc/a1/events"}
+        assert {t for t, _ in chans} == {"/hsmc/a1/samples", "/hsmc/a1/events", "/hsmc/a1/log"}
+        fox = chans[("/hsmc/a1/log", "protobuf")]
+        assert s.schemas[fox.schema_id].name == "foxglove.Log"
+        assert fox.metadata["hsmc_derived"] == "true"  # viewer only: never replayed
         pb = chans[("/hsmc/a1/samples", "protobuf")]
         assert s.schemas[pb.schema_id].name == "hsmc.SampleBatch"
         assert s.schemas[pb.schema_id].encoding == "protobuf"
@@ -189,6 +192,7 @@ def test_rerun_mcap_convert_decodes_fields(learned: dict[str, Path], tmp_path: P
     assert '"motor"' in text and '"sensor"' in text
     assert 'hsmc.EstimateBatch:message' in text and '"posterior"' in text
     assert '"surprise"' in text
+    assert "entity_path: /hsmc/sim/log" in text and "TextLog:text" in text  # foxglove.Log
 
 
 # -- SIGKILL mid-run ----------------------------------------------------------------------

@@ -12,7 +12,7 @@ import json
 import sys
 from typing import Any
 
-from .source import McapFileError, channel_encoding, channel_key, open_summary
+from .source import McapFileError, channel_encoding, channel_key, is_derived, open_summary
 
 __all__ = ["register", "run", "info", "recover"]
 
@@ -39,6 +39,7 @@ def info(path: str) -> dict[str, Any]:
                     "message_encoding": ch.message_encoding,
                     "schema": f"{schema.name} ({schema.encoding})" if schema else "-",
                     "messages": int(counts.get(cid, 0)),
+                    "derived": is_derived(ch),
                 }
             )
         try:
@@ -108,7 +109,8 @@ def _run_info(args: argparse.Namespace) -> int:
     print(f"{d['path']}: {d['messages']} messages in {d['chunks']} chunks, "
           f"{_fmt_time(d['start_ns'])} .. {_fmt_time(d['end_ns'])} ({span:.3f} s)")
     for c in d["channels"]:
-        print(f"  {c['topic']:<32} {c['messages']:>8}  {c['encoding']:<36} {c['schema']}")
+        tag = "  (viewer only, not replayed)" if c["derived"] else ""
+        print(f"  {c['topic']:<32} {c['messages']:>8}  {c['encoding']:<36} {c['schema']}{tag}")
     for name, md in d["metadata"].items():
         print(f"  metadata {name}: " + ", ".join(f"{k}={v}" for k, v in md.items()))
     return 0

@@ -11,7 +11,14 @@ import os
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-__all__ = ["iter_mcap", "channel_key", "channel_encoding", "open_summary", "McapFileError"]
+__all__ = [
+    "iter_mcap",
+    "is_derived",
+    "channel_key",
+    "channel_encoding",
+    "open_summary",
+    "McapFileError",
+]
 
 
 class McapFileError(ValueError):
@@ -66,13 +73,23 @@ def open_summary(path: str) -> tuple[Any, Any]:
     return f, reader
 
 
+def is_derived(channel: Any) -> bool:
+    """A channel written for viewers only (e.g. the ``foxglove.Log`` view of the events)."""
+    return channel.metadata.get("hsmc_derived") == "true"
+
+
 def iter_mcap(
-    path: str, topics: Iterable[str] | None = None, start_time: int | None = None
+    path: str,
+    topics: Iterable[str] | None = None,
+    start_time: int | None = None,
+    *,
+    include_derived: bool = False,
 ) -> Iterator[tuple[str, bytes, str, int]]:
     """Yield ``(zenoh key, payload, zenoh encoding, log_time_ns)`` in log-time order.
 
     ``topics`` filters on MCAP topics (``/hsmc/a/samples``) or zenoh keys; ``start_time``
-    skips messages logged before it. Raises :class:`McapFileError` (a ``ValueError`` with a
+    skips messages logged before it; derived (viewer-only) channels are skipped unless
+    ``include_derived``. Raises :class:`McapFileError` (a ``ValueError`` with a
     one-line message) on a missing, truncated or corrupt file, possibly after yielding the
     messages before the damage.
     """
@@ -88,9 +105,11 @@ def iter_mcap(
             ):
                 ke = cache.get(channel.id)
                 if ke is None:
-                    ke = (channel_key(channel), channel_encoding(channel, schema))
+                    skip = is_derived(channel) and not include_derived
+                    ke = (channel_key(channel), channel_encoding(channel, schema), skip)
                     cache[channel.id] = ke
-                yield ke[0], message.data, ke[1], message.log_time
+                if not ke[2]:
+                    yield ke[0], message.data, ke[1], message.log_time
     except McapFileError:
         raise
     except Exception as exc:

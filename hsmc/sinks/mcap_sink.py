@@ -50,6 +50,44 @@ SCHEMA_BY_SUFFIX = {
 }
 META_KEY = "zenoh_key"
 META_ENCODING = "zenoh_encoding"
+META_DERIVED = "hsmc_derived"  # channel written for viewers only, not replayed
+FOXGLOVE_LOG = "application/protobuf;foxglove.Log"
+_LEVELS = {"DEBUG": 1, "INFO": 2, "WARN": 3, "ERROR": 4}
+_foxglove: tuple[Any, bytes] | None = None
+
+
+def foxglove_log_schema() -> tuple[Any, bytes]:
+    """(message class, FileDescriptorSet) of ``foxglove.Log``, built in code like the wire
+    schema, so Foxglove's Log panel and rerun's importer show events as text."""
+    global _foxglove
+    if _foxglove is None:
+        from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
+
+        ts = descriptor_pb2.FileDescriptorProto()
+        timestamp_pb2.DESCRIPTOR.CopyToProto(ts)
+        fp = descriptor_pb2.FileDescriptorProto(
+            name="foxglove/Log.proto", package="foxglove", syntax="proto3",
+            dependency=["google/protobuf/timestamp.proto"],
+        )
+        msg = fp.message_type.add(name="Log")
+        lv = msg.enum_type.add(name="Level")
+        for i, n in enumerate(["UNKNOWN", "DEBUG", "INFO", "WARNING", "ERROR", "FATAL"]):
+            lv.value.add(name=n, number=i)
+        F = descriptor_pb2.FieldDescriptorProto
+        for name, num, typ, tname in [
+            ("timestamp", 1, F.TYPE_MESSAGE, ".google.protobuf.Timestamp"),
+            ("level", 2, F.TYPE_ENUM, ".foxglove.Log.Level"),
+            ("message", 3, F.TYPE_STRING, ""), ("name", 4, F.TYPE_STRING, ""),
+            ("file", 5, F.TYPE_STRING, ""), ("line", 6, F.TYPE_FIXED32, ""),
+        ]:
+            msg.field.add(name=name, number=num, type=typ, label=F.LABEL_OPTIONAL,
+                          type_name=tname or None, json_name=name)
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(ts)
+        pool.Add(fp)
+        cls = message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.Log"))
+        _foxglove = (cls, descriptor_pb2.FileDescriptorSet(file=[ts, fp]).SerializeToString())
+    return _foxglove
 
 
 def mcap_encoding(zenoh_encoding: str) -> str:
@@ -126,15 +164,16 @@ class McapWriter:
         with self._lock:
             self._writer.add_metadata(name, flat)
 
-    def _channel(self, key: str, encoding: str) -> int:
+    def _channel(self, key: str, encoding: str, schema: tuple[str, bytes] | None,
+                 derived: bool) -> int:
         ch = self._channels.get((key, encoding))
         if ch is not None:
             return ch
         schema_id = 0
-        name = schema_name_for(key, encoding)
+        name = schema[0] if schema else schema_name_for(key, encoding)
         if name is not None:
             if name not in self._schemas:
-                data = _schema_data(name)
+                data = schema[1] if schema else _schema_data(name)
                 self._schemas[name] = (
                     self._writer.register_schema(name, "protobuf", data) if data else 0
                 )
@@ -142,20 +181,31 @@ class McapWriter:
         msg_enc = mcap_encoding(encoding)
         if msg_enc == "protobuf" and not schema_id:
             msg_enc = encoding  # protobuf without a known schema: raw bytes
-        ch = self._writer.register_channel(
-            "/" + key.lstrip("/"), msg_enc, schema_id, {META_KEY: key, META_ENCODING: encoding}
-        )
+        meta = {META_KEY: key, META_ENCODING: encoding}
+        if derived:
+            meta[META_DERIVED] = "true"
+        ch = self._writer.register_channel("/" + key.lstrip("/"), msg_enc, schema_id, meta)
         self._channels[(key, encoding)] = ch
         return ch
 
     def write(
-        self, key: str, payload: bytes, encoding: str, log_time_ns: int, publish_time_ns: int = 0
+        self,
+        key: str,
+        payload: bytes,
+        encoding: str,
+        log_time_ns: int,
+        publish_time_ns: int = 0,
+        *,
+        schema: tuple[str, bytes] | None = None,
+        derived: bool = False,
     ) -> None:
-        """Append one message (``publish_time_ns`` defaults to the log time)."""
+        """Append one message (``publish_time_ns`` defaults to the log time). ``schema``
+        (name, FileDescriptorSet) overrides the wire-contract lookup; ``derived`` marks a
+        channel that never travelled on zenoh (replay skips it)."""
         with self._lock:
             if self._finished:
                 return
-            ch = self._channel(key, encoding)
+            ch = self._channel(key, encoding, schema, derived)
             seq = self._seq.get(ch, 0)
             self._seq[ch] = seq + 1
             self._writer.add_message(
@@ -224,7 +274,20 @@ class McapSink:
             payload, enc = encode_event(event, EVENT_PROTOBUF), EVENT_PROTOBUF
         except ImportError:
             payload, enc = json.dumps(event, default=str).encode(), "application/json"
-        self._w.write(f"hsmc/{agent}/events", payload, enc, self._now())
+        now = self._now()
+        self._w.write(f"hsmc/{agent}/events", payload, enc, now)
+        try:
+            cls, fds = foxglove_log_schema()
+        except ImportError:
+            return
+        kind = str(event.get("kind", "event"))
+        warn = any(w in kind for w in ("drop", "malformed", "reject", "gap", "error"))
+        text = kind + ": " + json.dumps({k: v for k, v in event.items() if k != "kind"},
+                                        default=str)
+        msg = cls(level=_LEVELS["WARN" if warn else "INFO"], message=text, name=f"hsmc/{agent}")
+        msg.timestamp.FromNanoseconds(now)
+        self._w.write(f"hsmc/{agent}/log", msg.SerializeToString(), FOXGLOVE_LOG, now,
+                      schema=("foxglove.Log", fds), derived=True)
 
     def on_recluster(self, agent: str, learner: Learner) -> None:  # noqa: D102
         self._w.flush()
