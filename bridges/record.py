@@ -2,7 +2,9 @@
 
 Like ``ros2 bag record``: every sample becomes one MCAP message on the channel of its key
 (topic ``/<key>``, zenoh key and encoding in the channel metadata), so ``hsmc replay`` is
-its exact inverse. Samples are taken from a FIFO channel subscriber (never a callback: the
+its exact inverse. With one key expression (the default ``hsmc/**``) the file keeps the
+arrival order across keys; several ``-k`` are polled in turn, so their relative order is
+only approximate. Samples are taken from a FIFO channel subscriber (never a callback: the
 writer may block on disk, and callback subscribers hang the interpreter if left open).
 """
 
