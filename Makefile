@@ -10,7 +10,6 @@ export PYTHONDONTWRITEBYTECODE := 1
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
@@ -30,6 +29,8 @@ bench: $(STAMP)
 eval: $(STAMP)
 	for s in translate5 translate-rotate-3x2 translate-continuous; do \
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --steps 60000; done
+	for s in translate5 translate-rotate-3x2; do \
+		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --steps 60000 --sigma-m 0.25; done
 
 clean:
 	rm -rf $(VENV) build *.egg-info recordings/demo.*
