@@ -110,42 +110,19 @@ def test_plain_json_publisher_gets_json_back() -> None:
 
 
 def test_two_agents_one_learner_model_query_and_liveliness() -> None:
+    """One learner process, two agents: each gets its own learner, estimates, model reply
+    and liveliness token."""
     ep = endpoint(free_port())
     steps = 1500
+    # --idle-exit (not --max-samples): the learner must still be up for the model query
+    learn = ["learn", "-l", ep, *ZFLAGS, "--idle-exit", "3"]
     with processes() as procs:
-        procs.append(
-            learner := hsmc(
-                "learn",
-                "-l",
-                ep,
-                *ZFLAGS,
-                "--max-samples",
-                str(2 * steps),
-                "--checkpoint-every",
-                "1000",
-            )
-        )
+        procs.append(learner := hsmc(*learn))
         with zsession(ep) as s, s.declare_subscriber("hsmc/*/estimates") as sub:
             wait_alive(s, "hsmc/_alive/learner/*")
             for agent, seed in (("a1", 1), ("a2", 2)):
-                procs.append(
-                    hsmc(
-                        "sim",
-                        "-e",
-                        ep,
-                        *ZFLAGS,
-                        "--agent",
-                        agent,
-                        "--steps",
-                        str(steps),
-                        "--batch",
-                        "50",
-                        "--rate",
-                        "3000",
-                        "--seed",
-                        str(seed),
-                    )
-                )
+                sim = ["sim", "-e", ep, *ZFLAGS, "--agent", agent, "--steps", str(steps)]
+                procs.append(hsmc(*sim, "--batch", "50", "--rate", "1000", "--seed", str(seed)))
             alive = wait_alive(s, "hsmc/*/alive/**", count=4)  # 2 sims + learner per agent
             assert {"hsmc/a1/alive/sim", "hsmc/a2/alive/learner"} <= set(alive)
             replies = [r.ok for r in s.get("hsmc/*/model", timeout=5.0) if r.ok is not None]

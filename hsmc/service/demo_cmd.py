@@ -34,7 +34,7 @@ def register(subparsers: Any) -> None:
         "write recordings/demo.rrd and recordings/demo.mcap, print a summary.",
     )
     p.add_argument("--scenario", default="translate5", choices=sorted(PRESETS))
-    p.add_argument("--steps", type=int, default=30_000, help="samples to simulate")
+    p.add_argument("--steps", type=int, default=50_000, help="samples to simulate")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=100, help="samples per message")
     p.add_argument("--rate", type=float, metavar="HZ", help="pace the simulator (default: max)")
@@ -135,6 +135,8 @@ def run(args: argparse.Namespace) -> int:
     from .sim_cmd import publish_sim
 
     stop = StopFlag().install()
+    if not getattr(args, "verbose", 0):  # keep the progress line readable
+        logging.getLogger("hsmc").setLevel(logging.WARNING)
     try:
         pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
     except ValueError as exc:

@@ -28,6 +28,7 @@ __all__ = ["LearnerService", "agent_of"]
 
 log = logging.getLogger(__name__)
 
+MATCH_WAIT = 0.5  # seconds a new agent's publisher waits to learn about subscribers
 DRAIN_SECONDS = 2.0  # at shutdown, queued messages are still learned for at most this long
 
 
@@ -119,7 +120,10 @@ class LearnerService:
         self._entities.append(
             self.session.liveliness().declare_token(f"hsmc/_alive/learner/{self.name}")
         )
-        for agent in self.processors:
+        agents = set(self.processors)
+        if not any(c in self.pattern for c in "*$"):
+            agents.add(self.pattern)  # one known agent: be ready before its first sample
+        for agent in sorted(agents):
             self._declare_agent(agent)
 
     def _enqueue(self, kind: str, sample: Any) -> None:
@@ -153,6 +157,12 @@ class LearnerService:
         )
         token = self.session.liveliness().declare_token(f"hsmc/{agent}/alive/learner")
         self._pubs[agent] = (est, ev, token)
+        # A client session filters puts by the subscribers its router has told it about; that
+        # news arrives asynchronously after the declaration, so the first estimates could be
+        # dropped at the source. Give it a moment (once per agent) when nobody is known yet.
+        deadline = time.monotonic() + MATCH_WAIT
+        while not est.matching_status and time.monotonic() < deadline:
+            time.sleep(0.005)
 
     def processor(self, agent: str) -> AgentProcessor:
         proc = self.processors.get(agent)
