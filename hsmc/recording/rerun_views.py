@@ -121,7 +121,7 @@ class AgentBuffer:
             out[f"level{lev + 1}"] = Column("scalars", s, ts, {"scalars": ctx[sel, lev] * 1.0})
         surprise = _cat([np.asarray(e.surprise, dtype=np.float64) for _, e in batches])
         out["surprise"] = Column("scalars", s, ts, {"scalars": surprise[sel]})
-        self._posterior(batches, seq, t, out)
+        self._posterior(batches, seq, t, sel, out)
         # sample trail: the last trail_points decimated samples at every frame step
         xy = np.concatenate([self._carry_xy, np.column_stack([motor[sel], sensor[sel]])])
         rgb = np.concatenate([self._carry_rgb, context_colors(ctx[sel, 0])])
@@ -142,23 +142,29 @@ class AgentBuffer:
         self._carry_seq, self._carry_xy, self._carry_rgb = dseq[keep], xy[keep], rgb[keep]
 
     def _posterior(self, batches: list[tuple[Any, Any]], seq: np.ndarray, t: np.ndarray,
-                   out: dict[str, Column]) -> None:
-        """Split the posterior by context id; batches with the same id set are one run."""
-        rows: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+                   sel: np.ndarray, out: dict[str, Column]) -> None:
+        """Split the kept rows (``sel``) of the posterior by context id. Only those rows are
+        gathered, batch by batch; consecutive batches with the same id set form one run."""
+        offsets = np.cumsum([0] + [len(b) for b, _ in batches])
+        cuts = np.searchsorted(sel, offsets)
         keys = [np.asarray(e.context_ids, dtype=np.int64).tobytes() for _, e in batches]
-        start, i = 0, 0
+        rows: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        i = 0
         while i < len(batches):
-            ids = np.asarray(batches[i][1].context_ids, dtype=np.int64)
             j = i + 1
             while j < len(batches) and keys[j] == keys[i]:
                 j += 1
-            post = np.concatenate([np.asarray(e.posterior, dtype=np.float64).reshape(len(b), -1)
-                                   for b, e in batches[i:j]])
-            n = len(post)
-            local = np.flatnonzero(seq[start:start + n] % self.every == 0)
-            for col, cid in enumerate(ids.tolist()):
-                rows.setdefault(cid, []).append((local + start, post[local, col]))
-            start, i = start + n, j
+            ids = np.frombuffer(keys[i], dtype=np.int64)
+            at = sel[cuts[i]:cuts[j]]
+            if len(at) and len(ids):
+                post = np.concatenate([
+                    np.asarray(e.posterior, dtype=np.float64).reshape(len(b), len(ids))[
+                        sel[cuts[k]:cuts[k + 1]] - offsets[k]]
+                    for k, (b, e) in enumerate(batches[i:j], start=i)
+                ])
+                for col, cid in enumerate(ids.tolist()):
+                    rows.setdefault(cid, []).append((at, post[:, col]))
+            i = j
         for cid, parts in rows.items():
             at = np.concatenate([p[0] for p in parts])
             out[f"posterior/ctx{cid}"] = Column(
