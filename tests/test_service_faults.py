@@ -159,3 +159,31 @@ def test_sigterm_checkpoint_and_resume_equal_uninterrupted(tmp_path) -> None:
     ref = offline_by_seq("translate5", seed, steps, batch)
     assert {s: ref[s] for s in range(k, steps)} == got
     print(f"SIGTERM exit took {exit_s:.2f} s; checkpoint at {k} samples")
+
+
+def test_full_queue_drops_are_counted_never_silent() -> None:
+    """With a one-message queue and no back-pressure, a burst overflows: every message is
+    either learned or counted (and reported on events) as dropped."""
+    n = 1500
+    ep = endpoint(free_port())
+    learn = ["learn", "-l", ep, *ZFLAGS, "--queue", "1", "--queue-block", "0", "--idle-exit", "2"]
+    block = zenoh.CongestionControl.BLOCK
+    with processes() as procs:
+        procs.append(learner := hsmc(*learn))
+        with zsession(ep) as s, s.declare_subscriber("hsmc/d1/events") as evsub:
+            wait_alive(s, "hsmc/_alive/learner/*")
+            for i in range(n):
+                msg = {"seq": i, "t": i * 0.01, "motor": [0.001 * i], "sensor": [2.0]}
+                s.put(
+                    "hsmc/d1/samples",
+                    json.dumps(msg),
+                    encoding=wire.JSON_ENCODING,
+                    congestion_control=block,
+                )
+            rep = report(learner, 60)
+            events = [json.loads(p) for _, p, _ in collect(evsub, lambda m: False, timeout=0.5)]
+    stream = rep["agents"]["d1"]["stream"]
+    assert stream["dropped"] > 0
+    assert stream["samples"] + stream["dropped"] == n
+    assert sum(e["messages"] for e in events if e["kind"] == "dropped") == stream["dropped"]
+    assert stream["gaps"] > 0 and stream["missing"] <= stream["dropped"]
