@@ -96,16 +96,39 @@ def estimate_models(
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch))
 
 
+class _Index:
+    """Sparse indicators grouping a window's transitions by (prev, cur) pair, by prev and
+    by cur: each leave-one-out count is then one sparse product per EM iteration."""
+
+    def __init__(self, prev: np.ndarray, cur: np.ndarray, n_states: int) -> None:
+        import scipy.sparse as sp
+
+        n = len(cur)
+        cols = np.arange(n)
+        ones = np.ones(n)
+        _, self.pair = np.unique(prev * n_states + cur, return_inverse=True)
+        m = int(self.pair.max()) + 1 if n else 0
+        self.by_pair = sp.csr_matrix((ones, (self.pair, cols)), shape=(m, n))
+        self.by_state = sp.csr_matrix((ones, (cur, cols)), shape=(n_states, n))
+        self.by_prev = sp.csr_matrix((ones, (prev, cols)), shape=(n_states, n))
+        self.prev, self.cur = prev, cur
+        glob = np.bincount(cur, minlength=n_states).astype(float) + 1.0
+        self.glob = glob / glob.sum()
+
+
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
-                trans_prior, entry_prior):
+                trans_prior, entry_prior, index: _Index | None = None):
     """Stay/switch factors of each transition under models estimated from all the
     OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
     transition only if the rest of its data predicts it, which also makes the
     log-likelihood an honest score for choosing the number of contexts."""
-    counts, occ, glob = _counts(prev, cur, stay_resp, occ_resp, n_states)
-    rows = counts.sum(axis=1)  # (P, k)
+    ix = index or _Index(prev, cur, n_states)
+    glob = ix.glob
+    pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
+    rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
+    occ = ix.by_state @ occ_resp  # (P, k)
     occ_tot = occ.sum(0)
-    n_ij = counts[prev, cur] - stay_resp  # (T, k)
+    n_ij = pair_sum[ix.pair] - stay_resp  # (T, k)
     n_i = rows[prev] - stay_resp
     o_j = occ[cur] - occ_resp
     o_tot = occ_tot[None, :] - occ_resp
@@ -166,9 +189,11 @@ def fit_models(
     priors = {"trans_prior": trans_prior, "entry_prior": entry_prior}
     ll_old = -np.inf
     ll = -np.inf
+    index = _Index(prev, cur, n_states)
     for _ in range(n_iter):
         stay, sw = loo_factors(
-            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights, **priors
+            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
+            index=index, **priors,
         )
         gamma, share, ll = smooth(stay, sw)
         ll /= max(len(cur), 1)

@@ -4,7 +4,7 @@ new :class:`Partition`, so it can run in the background and still give the same 
 Steps: transition-level spectral embedding -> for candidate k, NJW labels seed EM of
 the switching model on the first three quarters of the window, scored by how well it
 predicts the last quarter -> EM on the whole window with the best k -> prune tiny
-contexts -> meta-state levels.
+contexts -> merge overlapping clones that predict no worse merged -> meta-state levels.
 """
 
 from __future__ import annotations
@@ -67,11 +67,12 @@ def _dense(labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _heldout_score(states, node, node_lab, n_states, p: ReclusterParams) -> np.ndarray:
-    """Mean log-likelihood of the last quarter of the window under models fitted on the
-    first three quarters: the number of contexts is chosen by how well it predicts."""
+def _heldout(states, labels, n_states, p: ReclusterParams) -> np.ndarray:
+    """Per-transition log-likelihood of the last quarter of the window under models
+    fitted (seeded by ``labels`` of the first three quarters' transitions) on the first
+    three quarters: contexts are judged by how well they predict."""
     cut = int(len(states) * 0.75)
-    labels = _dense(node_lab[node[: cut - 1]])
+    labels = _dense(labels[: cut - 1])
     if labels.max() < 0:
         return np.full(len(states) - cut, -np.inf)
     models, _, _ = _fit(
@@ -81,6 +82,38 @@ def _heldout_score(states, node, node_lab, n_states, p: ReclusterParams) -> np.n
     k = models.n_contexts
     _, logz = forward(stay, sw, np.full(k, 1.0 / k))
     return logz
+
+
+def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
+    """One-standard-error rule on paired per-transition log-likelihoods."""
+    diff = ref - new
+    return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
+
+
+def _merge_clones(states, gamma, entry, n_states, p: ReclusterParams):
+    """Merge pairs of contexts that cover overlapping states when the merged model
+    predicts the held-out quarter no worse (1-SE rule): a curve cut into two pieces by
+    an unlucky seeding is one contingency. Returns labels (T,) and the merges done."""
+    labels = gamma.argmax(1)
+    k = gamma.shape[1]
+    bc = np.sqrt(entry.T[:, None, :] * entry.T[None, :, :]).sum(-1)
+    np.fill_diagonal(bc, 0.0)
+    best = bc.argmax(1)
+    pairs = sorted(
+        {(min(a, b), max(a, b)) for a, b in enumerate(best) if best[b] == a and bc[a, b] > 0.15},
+        key=lambda ab: -bc[ab],
+    )
+    if not pairs:
+        return labels, []
+    ref = _heldout(states, labels, n_states, p)
+    merged = []
+    for a, b in pairs:
+        trial = np.where(labels == b, a, labels)
+        score = _heldout(states, trial, n_states, p)
+        if _not_worse(score, ref) and len(merged) < k - 1:
+            labels, ref = trial, score
+            merged.append((int(a), int(b)))
+    return labels, merged
 
 
 def _search_k(score, k_hint: int | None, k_max: int) -> tuple[int, dict[int, float]]:
@@ -135,7 +168,7 @@ def recluster(
         k = p.k
     else:
         k, scores = _search_k(
-            lambda kk: _heldout_score(states, node, node_labels(kk), n_states, p),
+            lambda kk: _heldout(states, node_labels(kk)[node], n_states, p),
             k_hint,
             min(p.k_max, max(2, n_nodes - 1)),
         )
@@ -148,6 +181,11 @@ def recluster(
     keep = share >= p.min_share
     if not keep.all() and keep.any():  # prune contexts that explain almost nothing
         models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p)
+    if not p.k:
+        merged_labels, merges = _merge_clones(states, gamma, models.entry, n_states, p)
+        info["merges"] = merges
+        if merges:
+            models, gamma, ll = _fit(prev, cur, _dense(merged_labels), n_states, p)
     labels = gamma.argmax(1)
     k = models.n_contexts
     maps = meta_levels(labels, k, p.n_levels, p.meta_threshold)
