@@ -29,7 +29,7 @@ __all__ = ["LearnerService", "agent_of"]
 log = logging.getLogger(__name__)
 
 MATCH_WAIT = 0.5  # seconds a new agent's publisher waits to learn about subscribers
-DRAIN_SECONDS = 2.0  # at shutdown, queued messages are still learned for at most this long
+DRAIN_SECONDS = 1.5  # at shutdown, queued messages are still learned for at most this long
 
 
 def agent_of(key: str, suffix: str) -> str:
@@ -292,9 +292,18 @@ class LearnerService:
             except queue.Empty:
                 break
             self.handle(*item)
-        left = self._q.qsize()
+        left = 0
+        while True:  # what the drain could not learn in time is dropped -- and counted
+            try:
+                kind, key, _payload, _enc = self._q.get_nowait()
+            except queue.Empty:
+                break
+            if kind == "samples":
+                left += 1
+                agent = agent_of(key, kind)
+                self._drops[agent] = self._drops.get(agent, 0) + 1
         if left:
-            log.warning("shutdown: %d queued message(s) not learned", left)
+            log.warning("shutdown: %d queued message(s) not learned (counted as dropped)", left)
         self._flush_drops()
         for s in self.sinks:
             try:
