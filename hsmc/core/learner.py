@@ -2,7 +2,8 @@
 
 Everything that changes the estimates happens at deterministic points of the stream:
 prototype updates every ``block`` samples (global index), a re-clustering is triggered
-every ``recluster_every`` transitions and takes effect ``apply_delay`` transitions later.
+every ``recluster_every`` transitions (the interval doubles, up to the window length, while
+the partition stays the same) and takes effect ``apply_delay`` transitions later.
 The re-clustering itself is a pure job handed to an executor (inline by default, a
 thread in the service), so live, replayed and offline runs give identical estimates,
 however the samples were batched.
@@ -129,6 +130,7 @@ class Learner:
         self.alpha = np.zeros(0)
         self.version = 0
         self.next_trigger = cfg.first_recluster
+        self.interval = cfg.recluster_every
         self.pending: dict[str, Any] | None = None
         self._events: list[dict[str, Any]] = []
 
@@ -290,14 +292,19 @@ class Learner:
         self.pending = {"apply_at": self.n_transitions + self.config.apply_delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint}
-        self.next_trigger = self.n_transitions + self.config.recluster_every
+        self.next_trigger = self.n_transitions + self.interval
 
     def _apply(self) -> None:
         pend, self.pending = self.pending, None
         part: Partition = pend["future"].result()
-        self._install(part, pend["labels"])
+        stable = self._install(part, pend["labels"])
+        cfg = self.config
+        # re-cluster less often while nothing changes; every transition is still seen
+        self.interval = min(2 * self.interval, cfg.window) if stable else cfg.recluster_every
+        self.next_trigger = pend["trigger"] + self.interval
 
-    def _install(self, part: Partition, old_labels: np.ndarray) -> None:
+    def _install(self, part: Partition, old_labels: np.ndarray) -> bool:
+        """Put a partition in effect; True if its level-1 contexts are the previous ones."""
         k = part.models.n_contexts
         table, new, retired, overlap = match_ids(self.levels[0].table, old_labels,
                                                  part.labels, k)
@@ -329,6 +336,7 @@ class Learner:
             for i in ret:
                 self._events.append({"kind": "retired_context", "level": lv, "id": int(i),
                                      "sample": self.n_samples, "version": self.version})
+        return self.version > 1 and not events[0][1] and not events[0][2]
 
     def _lift_ids(self, level1_ids: np.ndarray, lv: int) -> np.ndarray:
         """Level-lv ids of window transitions from their stored level-1 ids (under the

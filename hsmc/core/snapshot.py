@@ -36,6 +36,7 @@ def to_arrays(lr: Learner) -> dict[str, np.ndarray]:
         "n_samples": lr.n_samples, "n_transitions": lr.n_transitions,
         "n_duplicates": lr.n_duplicates, "last_state": lr.last_state, "version": lr.version,
         "next_trigger": lr.next_trigger, "events": lr._events, "p_dup": lr.p_dup,
+        "interval": lr.interval,
         "next_ids": [lv.table.next_id for lv in lr.levels], "partition": None,
         "pending": None,
     }
@@ -86,7 +87,7 @@ def from_arrays(a: dict[str, np.ndarray], executor=None, cls=None) -> Learner:
     lr = (cls or Learner)(LearnerConfig(**meta["config"]), executor=executor)
     lr.dims = tuple(meta["dims"]) if meta["dims"] else None
     for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
-                "next_trigger", "p_dup"):
+                "next_trigger", "p_dup", "interval"):
         setattr(lr, key, meta[key])
     lr._events = meta["events"]
     if "protos.centers" in a:
