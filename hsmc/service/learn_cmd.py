@@ -91,7 +91,9 @@ def _matches(pattern: str, agent: str) -> bool:
     return zenoh.KeyExpr(f"hsmc/{pattern}/x").intersects(zenoh.KeyExpr(f"hsmc/{agent}/x"))
 
 
-def run_offline(args: argparse.Namespace, pool: LearnerPool, sinks: list[Any]) -> dict[str, Any]:
+def run_offline(
+    args: argparse.Namespace, pool: LearnerPool, sinks: list[Any], stop: StopFlag | None = None
+) -> dict[str, Any]:
     """Feed an MCAP recording through the processing step: samples learned in log-time
     order, truth forwarded to the sinks, everything else ignored."""
     from .. import wire
@@ -104,6 +106,9 @@ def run_offline(args: argparse.Namespace, pool: LearnerPool, sinks: list[Any]) -
     n = 0
     try:
         for key, payload, encoding, _t in iter_mcap(args.input):
+            if stop is not None and stop.is_set():
+                log.warning("interrupted after %d samples", n)
+                break
             parts = key.split("/")
             if len(parts) < 3 or parts[0] != "hsmc" or parts[-1] not in ("samples", "truth"):
                 continue
@@ -168,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.input:
             try:
-                report = run_offline(args, pool, sinks)
+                report = run_offline(args, pool, sinks, stop)
             except ValueError as exc:  # corrupt/truncated recording: one line, no traceback
                 print(f"hsmc learn: {exc}", file=sys.stderr)
                 return 1

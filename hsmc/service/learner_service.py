@@ -68,6 +68,7 @@ class LearnerService:
         self.record_truth = record_truth
         self.name = name or f"{socket.gethostname()}-{os.getpid()}"
         self.processors: dict[str, AgentProcessor] = {}
+        self.failed: set[str] = set()  # agents whose learner raised unexpectedly
         self._q: queue.Queue[tuple[str, str, bytes, str]] = queue.Queue(maxsize=queue_size)
         self._drops: dict[str, int] = {}
         self._drops_lock = threading.Lock()
@@ -184,7 +185,6 @@ class LearnerService:
         """Process one queued message; returns the number of samples learned."""
         self.last_message = time.monotonic()
         agent = agent_of(key, kind)
-        proc = self.processor(agent)
         if kind == "truth":
             try:
                 truth = wire.decode_truth(payload, encoding)
@@ -194,7 +194,17 @@ class LearnerService:
             for s in self.sinks:
                 s.on_truth(agent, truth, payload, encoding)
             return 0
-        res = proc.process(payload, encoding)
+        proc = self.processor(agent)
+        if agent in self.failed:
+            self._publish_events(agent, [proc.report_dropped(1)])
+            return 0
+        try:
+            res = proc.process(payload, encoding)
+        except Exception as exc:  # a bug, not bad input: isolate this agent, keep serving
+            log.exception("agent %s: learner failed; its input is dropped from now on", agent)
+            self.failed.add(agent)
+            self._publish_events(agent, [{"kind": "error", "agent": agent, "reason": repr(exc)}])
+            return 0
         if res.batch is not None:
             self._pubs[agent][0].put(res.payload, encoding=res.encoding)
         if res.events:
@@ -223,8 +233,8 @@ class LearnerService:
                         json.dumps(self.model(agent)),
                         encoding=wire.JSON_ENCODING,
                     )
-                if not hits:
-                    query.reply_err(f"no agent matches {asked}")
+                if not hits and not any(c in str(asked) for c in "*$"):
+                    query.reply_err(f"no agent {str(asked)[5:-6]!r} here yet")
 
     def model(self, agent: str) -> dict[str, Any]:
         """The model snapshot summary answered on ``hsmc/<agent>/model``."""
@@ -236,8 +246,9 @@ class LearnerService:
         return sum(p.counters.samples for p in self.processors.values())
 
     def save(self) -> None:
-        if self.checkpoint and self.processors:
-            save_checkpoint(self.checkpoint, self.processors)
+        healthy = {a: p for a, p in self.processors.items() if a not in self.failed}
+        if self.checkpoint and healthy:  # a failed learner never overwrites a good snapshot
+            save_checkpoint(self.checkpoint, healthy)
             log.info("checkpoint written to %s", self.checkpoint)
 
     def run(
