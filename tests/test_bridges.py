@@ -134,3 +134,33 @@ def test_replay_into_live_learner_equals_offline_learning(tmp_path: Path) -> Non
     off, got = estimates(offline), estimates(live)
     assert len(off) == 50 and len(got) >= 50  # the live learner may drain its queue first
     assert got[:50] == off  # byte-identical estimates live and offline
+
+
+def test_replay_loop_repeats_until_interrupted(tmp_path: Path) -> None:
+    import signal
+
+    original = messages(FIXTURE)
+    out = tmp_path / "loop.mcap"
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "hsmc", "record", "-o", str(out), "--max-messages",
+         str(2 * len(original)), "--max-duration", "60", *ZARGS, "-l", "tcp/127.0.0.1:27436"],
+        cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    rep = subprocess.Popen(
+        [sys.executable, "-m", "hsmc", "replay", str(FIXTURE), "--loop", "--rate", "200",
+         "--wait", "20", "-q", *ZARGS, "-e", "tcp/127.0.0.1:27436"],
+        cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        _, rec_err = rec.communicate(timeout=60)
+        assert rec.returncode == 0, rec_err
+        assert rep.poll() is None  # still looping
+        rep.send_signal(signal.SIGINT)
+        _, rep_err = rep.communicate(timeout=20)
+    finally:
+        for p in (rec, rep):
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
+    assert rep.returncode == 0 and "Traceback" not in rep_err
+    assert messages(out) == original + original
