@@ -83,6 +83,9 @@ def replay(
     stop = stop or threading.Event()
     remap = remap or []
     total, start_ns, keys = _plan(path, topics)
+    if total == 0:
+        log.warning("%s: no messages on the selected topics", path)
+        return 0
     t_from = start_ns + int(start_offset * 1e9)
     pubs: dict[tuple[str, str], Any] = {}
 
@@ -118,8 +121,8 @@ def replay(
                 t0 = log_ns if t0 is None else t0
                 if rate:
                     delay = wall0 + (log_ns - t0) / 1e9 / rate - time.monotonic()
-                    if delay > 0:
-                        stop.wait(delay)
+                    if delay > 0 and stop.wait(delay):
+                        return sent
                 publisher(_remap(key, remap), enc).put(payload)
                 sent += 1
                 now = time.monotonic()
