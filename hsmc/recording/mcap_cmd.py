@@ -125,6 +125,10 @@ def _run_recover(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"hsmc mcap recover: {exc}", file=sys.stderr)
         return 1
+    if r["damaged"] and not r["messages"]:
+        print(f"hsmc mcap recover: {args.input}: nothing recoverable ({r['damaged']})",
+              file=sys.stderr)
+        return 1
     tail = f" (stopped at damage: {r['damaged']})" if r["damaged"] else ""
     print(f"recovered {r['messages']} messages into {args.output}{tail}")
     if r["orphans"]:
