@@ -28,13 +28,31 @@ def _split(key: str) -> tuple[str, str] | None:
     return "/".join(parts[1:-1]), parts[-1]
 
 
+def _distance_range(path: str) -> tuple[float, float]:
+    """The continuous world's distance range: from the run metadata if recorded, else the
+    simulator's default."""
+    from hsmc.core.world import WorldConfig
+
+    from .mcap_cmd import info
+
+    try:
+        world = json.loads(info(path)["metadata"].get("hsmc.run", {}).get("world", "{}"))
+        lo, hi = world["distance_range"]
+        return float(lo), float(hi)
+    except (KeyError, TypeError, ValueError):
+        return WorldConfig().distance_range
+
+
 def score(path: str, skip: float = 0.5) -> dict[str, Any]:
-    """Per agent: samples scored and ARI per level (``None`` where the truth is continuous).
+    """Per agent: samples scored and ARI per level. The truth is the configuration index,
+    or for the continuous world the wall distance in 10 equal bins (as ``hsmc eval``).
     Raises :class:`McapFileError` on a damaged file, ``ValueError`` on undecodable data."""
     from sklearn.metrics import adjusted_rand_score
 
     from hsmc import wire
 
+    lo, hi = _distance_range(path)
+    bins = np.linspace(lo, hi, 11)[1:-1]
     truth: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     ests: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     bad = 0
@@ -45,7 +63,10 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
         try:
             if ak[1] == "truth":
                 tb = wire.decode_truth(payload, enc)
-                truth[ak[0]].append((np.asarray(tb.seq), np.asarray(tb.config)))
+                cfg = np.asarray(tb.config)
+                if np.all(cfg < 0):  # continuous world: bins of d, as hsmc eval does
+                    cfg = np.digitize(np.asarray(tb.d), bins)
+                truth[ak[0]].append((np.asarray(tb.seq), cfg))
             else:
                 e = wire.decode_estimates(payload, enc)
                 ests[ak[0]].append((np.asarray(e["seq"]), np.asarray(e["contexts"])))
