@@ -130,3 +130,23 @@ def test_config_is_validated():
         LearnerConfig(k=0)
     with pytest.raises(ValueError):
         LearnerConfig(n_prototypes=500, warmup=100)
+
+
+def test_inspect_gives_the_viewer_its_pictures(stream):
+    lr = Learner(**SMALL)
+    assert lr.inspect()["embedding"].shape == (0, 3)
+    lr.learn_many(stream.motor, stream.sensor)
+    info = lr.inspect()
+    p = SMALL["n_prototypes"]
+    assert info["prototypes"].shape == (p, 2) and info["transition_matrix"].shape == (p, p)
+    assert sorted(info["order"].tolist()) == list(range(p))
+    ids = set(lr.level_ids[0].tolist())
+    assert set(info["prototype_context"].tolist()) <= ids
+    emb = info["embedding"]
+    assert emb.shape[1] == 3 and len(emb) == len(info["embedding_context"]) > p
+    np.testing.assert_allclose(np.linalg.norm(emb, axis=1) <= 1 + 1e-9, True)
+    # prototypes grouped by context: the permuted matrix is heavier on its block diagonal
+    ctx = info["prototype_context"][info["order"]]
+    tm = info["transition_matrix"][np.ix_(info["order"], info["order"])]
+    same = ctx[:, None] == ctx[None, :]
+    assert tm[same].sum() > 0.7 * tm.sum()

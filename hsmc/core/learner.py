@@ -430,6 +430,37 @@ class Learner:
             out.append(np.array([(lifted == i).sum() for i in ids], dtype=np.int64))
         return out
 
+    def inspect(self) -> dict[str, Any]:
+        """What a viewer shows: prototypes (raw coordinates) with their level-1 context,
+        the spectral embedding of the transition graph (the paper's row-normalized
+        eigenvector matrix, first three dimensions) with node contexts, and the windowed
+        state transition counts with a permutation that groups prototypes by context (the
+        paper's block-diagonal picture)."""
+        n = self.config.n_prototypes
+        out: dict[str, Any] = {
+            "version": self.version, "levels": self.summary()["levels"],
+            "prototypes": self.protos.centers.copy() if self.protos.ready else np.zeros((0, 2)),
+            "prototype_context": np.full(n, -1, dtype=np.int64),
+            "embedding": np.zeros((0, 3)), "embedding_context": np.zeros(0, dtype=np.int64),
+            "transition_matrix": self.counts.copy(), "order": np.arange(n),
+        }
+        if self.partition is None or not self.protos.ready:
+            return out
+        ids = self.level_ids[0]
+        local = self.partition.models.entry.argmax(axis=1)
+        out["prototype_context"] = ids[local]
+        first = self.protos.centers[:, 0]
+        out["order"] = np.lexsort((first, local)).astype(np.int64)
+        emb = self.partition.embedding
+        if emb is not None and len(emb.nodes):
+            u = emb.vectors[:, : max(len(ids), 3)]
+            vec = (u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12))[:, :3]
+            out["embedding"] = np.pad(vec, ((0, 0), (0, 3 - vec.shape[1])))
+            if self.partition.node_labels is not None:
+                node_local = np.asarray(self.partition.node_labels)[emb.nodes]
+                out["embedding_context"] = np.where(node_local >= 0, ids[node_local], -1)
+        return out
+
     @property
     def models(self) -> ContextModels | None:
         return self.partition.models if self.partition else None
