@@ -188,4 +188,6 @@ def test_two_learners_behind_a_router() -> None:
         assert list(reps[agent]["agents"]) == [agent]
         assert reps[agent]["agents"][agent]["stream"]["samples"] == steps
         got = estimates_by_seq([m for m in msgs if m[0] == f"hsmc/{agent}/estimates"])
+        missing = sorted(set(range(steps)) - set(got))
+        assert not missing, f"{agent}: {len(missing)} missing, first {missing[:3]}"
         assert sorted(got) == list(range(steps))

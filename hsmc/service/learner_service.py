@@ -29,6 +29,7 @@ __all__ = ["LearnerService", "agent_of"]
 log = logging.getLogger(__name__)
 
 MATCH_WAIT = 0.5  # seconds a new agent's publisher waits to learn about subscribers
+LINGER_SECONDS = 0.3  # before closing publishers, for queued messages to leave
 DRAIN_SECONDS = 1.5  # at shutdown, queued messages are still learned for at most this long
 
 
@@ -325,6 +326,9 @@ class LearnerService:
         try:
             self.save()
         finally:
+            # zenoh has no flush: closing right after the last put can discard messages
+            # still in the transmit queue (seen through a router), so linger briefly.
+            time.sleep(LINGER_SECONDS)
             for est, ev, token in self._pubs.values():
                 est.undeclare()
                 ev.undeclare()

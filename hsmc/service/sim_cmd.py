@@ -102,7 +102,7 @@ def publish_sim(
                 if delay > 0:
                     stop.wait(delay)
     finally:
-        time.sleep(0.2)  # let the transport flush before the publishers go away
+        time.sleep(0.3)  # zenoh has no flush: let queued messages leave before closing
         token.undeclare()
         pub.undeclare()
         tpub.undeclare()
