@@ -273,10 +273,11 @@ class LearnerService:
                 if item is not None:
                     self.handle(*item)
                 now = time.monotonic()
-                if now - t_tick >= 0.25 or item is None:
+                if now - t_tick >= 0.25 or item is None:  # housekeeping: cheap
                     self._flush_drops()
                     self._answer_queries()
-                    if on_tick is not None and now - t_tick >= 0.25:
+                if now - t_tick >= 0.25:
+                    if on_tick is not None:
                         on_tick(self)
                     t_tick = now
                 if self.checkpoint and now - t_ckpt >= self.checkpoint_every:
