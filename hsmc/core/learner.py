@@ -287,8 +287,9 @@ class Learner:
     def _trigger(self) -> None:
         states, labels = self.window.ordered()
         k_hint = self.partition.models.n_contexts if self.partition else None
+        prev_models = self.partition.models if self.partition else None
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config.params(), k_hint)
+                                      self.config.params(), k_hint, prev_models)
         self.pending = {"apply_at": self.n_transitions + self.config.apply_delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint}

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contexts import ContextModels, fit_models
+from .contexts import ContextModels, fit_models, smooth
 from .hierarchy import meta_levels
 from .recursion import forward
 from .spectral import Embedding, embed, njw_labels
@@ -30,6 +30,7 @@ class ReclusterParams:
     n_levels: int = 2
     em_iter: int = 10
     em_iter_search: int = 5  # EM iterations per candidate k
+    parsimony: bool = False  # one-standard-error rule towards fewer contexts
     trans_prior: float = 2.0
     entry_prior: float = 2.0
     min_share: float = 0.01  # contexts with less occupancy are pruned
@@ -92,8 +93,9 @@ def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
 
 def _merge_clones(states, gamma, entry, n_states, p: ReclusterParams):
     """Merge pairs of contexts that cover overlapping states when the merged model
-    predicts the held-out quarter no worse (1-SE rule): a curve cut into two pieces by
-    an unlucky seeding is one contingency. Returns labels (T,) and the merges done."""
+    predicts the held-out quarter at least as well: a curve cut into two pieces by an
+    unlucky seeding is one contingency (pooling its data then predicts better), while
+    two neighbouring wall distances are not. Returns labels (T,) and the merges done."""
     labels = gamma.argmax(1)
     k = gamma.shape[1]
     bc = np.sqrt(entry.T[:, None, :] * entry.T[None, :, :]).sum(-1)
@@ -110,17 +112,20 @@ def _merge_clones(states, gamma, entry, n_states, p: ReclusterParams):
     for a, b in pairs:
         trial = np.where(labels == b, a, labels)
         score = _heldout(states, trial, n_states, p)
-        if _not_worse(score, ref) and len(merged) < k - 1:
+        if score.mean() >= ref.mean() and len(merged) < k - 1:
             labels, ref = trial, score
             merged.append((int(a), int(b)))
     return labels, merged
 
 
-def _search_k(score, k_hint: int | None, k_max: int) -> tuple[int, dict[int, float]]:
+def _search_k(
+    score, k_hint: int | None, k_max: int, parsimony: bool = True
+) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
-    is one), then the one-standard-error rule: the smallest k whose per-transition
-    log-likelihood is not worse than the best by more than one paired standard error.
-    Small windows thus get few contexts; more data earns more."""
+    is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
+    worse than the best by more than one paired standard error. Off by default: clones
+    are merged afterwards by a held-out test, and a continuous world keeps its finer
+    contexts."""
     logs: dict[int, np.ndarray] = {}
 
     def f(k: int) -> float:
@@ -140,19 +145,27 @@ def _search_k(score, k_hint: int | None, k_max: int) -> tuple[int, dict[int, flo
             break
         best = nxt
     chosen = best
-    for k in range(best - 1, 1, -1):
-        f(k)
-        diff = logs[best] - logs[k]
-        if diff.mean() > diff.std() / np.sqrt(max(len(diff), 1)):
-            break
-        chosen = k
+    if parsimony:
+        for k in range(best - 1, 1, -1):
+            f(k)
+            if not _not_worse(logs[k], logs[best]):
+                break
+            chosen = k
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
 def recluster(
-    states: np.ndarray, n_states: int, p: ReclusterParams, k_hint: int | None = None
+    states: np.ndarray,
+    n_states: int,
+    p: ReclusterParams,
+    k_hint: int | None = None,
+    prev_models: ContextModels | None = None,
 ) -> Partition:
-    """Partition the window's duplicate-free state sequence ``states``."""
+    """Partition the window's duplicate-free state sequence ``states``.
+
+    ``prev_models`` (the partition in effect) also seed a candidate: the old contexts
+    re-fitted to the new window. It wins when it predicts the held-out quarter better,
+    so a good solution is refined over time instead of being re-guessed from scratch."""
     prev, cur = states[:-1], states[1:]
     graph, node = transition_graph(states, n_states)
     emb = embed(graph, p.k_max + 1, seed=p.seed)
@@ -171,11 +184,22 @@ def recluster(
             lambda kk: _heldout(states, node_labels(kk)[node], n_states, p),
             k_hint,
             min(p.k_max, max(2, n_nodes - 1)),
+            p.parsimony,
         )
         info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
     labels = _dense(node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
+    if prev_models is not None and not p.k and prev_models.n_states == n_states:
+        warm = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+        fresh_score = _heldout(states, labels, n_states, p)
+        warm_score = _heldout(states, warm, n_states, p)
+        k_warm = int(warm.max()) + 1
+        better = (_not_worse(warm_score, fresh_score) if k_warm <= k
+                  else not _not_worse(fresh_score, warm_score))
+        info["warm_start"] = bool(better)
+        if better:
+            labels = warm
     models, gamma, ll = _fit(prev, cur, labels, n_states, p)
     share = gamma.mean(0)
     keep = share >= p.min_share

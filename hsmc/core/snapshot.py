@@ -120,8 +120,9 @@ def from_arrays(a: dict[str, np.ndarray], executor=None, cls=None) -> Learner:
     pend = meta["pending"]
     if pend is not None:
         states = a["pending.states"].astype(np.int64)
+        prev = lr.partition.models if lr.partition is not None else None
         future = lr.executor.submit(recluster, states, lr.config.n_prototypes,
-                                    lr.config.params(), pend["k_hint"])
+                                    lr.config.params(), pend["k_hint"], prev)
         lr.pending = {**pend, "future": future, "states": states,
                       "labels": a["pending.labels"].astype(np.int64)}
     return lr
