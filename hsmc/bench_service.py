@@ -20,7 +20,6 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -87,16 +86,20 @@ def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[
     service: background re-clustering)."""
     from .core.learner import Learner
     from .core.world import WallWorld, preset
+    from .service.common import LearnerPool
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
-    with ThreadPoolExecutor(1) as ex:
-        learner = Learner(executor=ex, **_overrides(list(sets)))
+    pool = LearnerPool(None, recluster=RECLUSTER[0])  # the service's executor
+    try:
+        learner = Learner(executor=pool.executor, **_overrides(list(sets)))
         done = []
         for i in range(0, steps, batch):
             learner.learn_many(c.motor[i : i + batch], c.sensor[i : i + batch])
             done.append(time.perf_counter())
-        # first batch to last, as measured end to end (excludes process start-up)
-        return (steps - batch) / (done[-1] - done[0])
+    finally:
+        pool.close()
+    # first batch to last, as measured end to end (excludes process start-up)
+    return (steps - batch) / (done[-1] - done[0])
 
 
 def end_to_end_rate(
@@ -268,14 +271,17 @@ def main(argv: list[str] | None = None) -> int:
         help="LearnerConfig override, applied to every run",
     )
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
+    p.add_argument("--repeats", type=int, default=2, help="throughput runs (best is kept)")
     a = p.parse_args(argv)
     RECLUSTER[0] = a.recluster
     if a.sets:
         print("learner overrides:", " ".join(a.sets))
     inprocess_rate(a.scenario, a.seed + 1, 5000, 100, a.sets)  # warm imports and caches
-    inproc = inprocess_rate(a.scenario, a.seed, a.steps, 100, a.sets)
-    e2e = end_to_end_rate(a.scenario, a.seed, a.steps, 100, a.sets)
-    print(f"throughput ({a.steps} samples, batches of 100, protobuf):")
+    inproc = e2e = 0.0
+    for _ in range(a.repeats):  # interleaved, best of each: the machine is shared
+        inproc = max(inproc, inprocess_rate(a.scenario, a.seed, a.steps, 100, a.sets))
+        e2e = max(e2e, end_to_end_rate(a.scenario, a.seed, a.steps, 100, a.sets))
+    print(f"throughput ({a.steps} samples, batches of 100, protobuf, best of {a.repeats}):")
     print(f"  in-process learn_many  {inproc:12,.0f} samples/s")
     print(f"  end to end hsmc learn  {e2e:12,.0f} samples/s   ratio {e2e / inproc:.2f}")
     lat = latency(a.scenario, a.seed, a.latency_steps, 1000.0, a.sets)
