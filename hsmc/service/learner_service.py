@@ -93,7 +93,11 @@ class LearnerService:
                 return
             raise
         for agent, (path, state) in entries.items():
-            proc = AgentProcessor(agent, self.learner_loader(path), self.sinks)
+            try:
+                learner = self.learner_loader(path)
+            except Exception as exc:  # damaged snapshot: a clear error, not a traceback
+                raise ValueError(f"cannot resume agent {agent!r} from {path}: {exc}") from None
+            proc = AgentProcessor(agent, learner, self.sinks)
             proc.restore_stream_state(state)
             self.processors[agent] = proc
             log.info(
