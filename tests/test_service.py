@@ -25,13 +25,15 @@ from test_service_support import (
 
 zenoh = pytest.importorskip("zenoh")
 
-SHORT_RUN_ARI = 0.5  # best level, second half of an 8 000-sample translate5 run
+# the library's short-run target (tests/test_accuracy.py): top level, second half scored;
+# this seed measures 1.000 at 12 000 steps
+SHORT_RUN_ARI = 0.93
 
 
 def test_sim_and_learn_processes() -> None:
     """Every published seq gets exactly one estimate, equal to in-process learning of the
     same batches, and the contexts match the truth."""
-    steps, batch, seed = 8000, 100, 1
+    steps, batch, seed = 12000, 100, 1
     ep = endpoint(free_port())
     with processes() as procs:
         procs.append(learner := hsmc("learn", "-l", ep, *ZFLAGS, "--max-samples", str(steps)))
@@ -68,7 +70,7 @@ def test_sim_and_learn_processes() -> None:
     np.testing.assert_array_equal([est[i]["state"] for i in range(steps)], ref_states)
     h = steps // 2
     aris = [adjusted_rand_score(c.config[h:], live_ctx[h:, lv]) for lv in range(ref_ctx.shape[1])]
-    assert max(aris) >= SHORT_RUN_ARI, aris
+    assert aris[-1] >= SHORT_RUN_ARI, aris
 
 
 def test_plain_json_publisher_gets_json_back() -> None:
