@@ -190,6 +190,9 @@ class LearnerService:
         """Process one queued message; returns the number of samples learned."""
         self.last_message = time.monotonic()
         agent = agent_of(key, kind)
+        if not agent or agent.startswith("/") or agent.endswith("/"):
+            log.warning("ignoring %s on %r: no agent id in the key", kind, key)
+            return 0
         if kind == "truth":
             try:
                 truth = wire.decode_truth(payload, encoding)
