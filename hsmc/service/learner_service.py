@@ -223,6 +223,9 @@ class LearnerService:
         with self._drops_lock:
             drops, self._drops = self._drops, {}
         for agent, n in drops.items():
+            if not agent:
+                log.warning("queue full: dropped %d message(s) without an agent id", n)
+                continue
             proc = self.processor(agent)
             self._publish_events(agent, [proc.report_dropped(n)])
 
