@@ -102,6 +102,38 @@ def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[
     return (steps - batch) / (done[-1] - done[0])
 
 
+WARM = 5000  # samples of a separate warm-up agent, so first-use costs stay out of the window
+
+
+def _warm_up(session: Any, ep: str, scenario: str) -> None:
+    """Run a short stream on agent ``warm`` through the fresh learner process and wait for
+    its estimates: imports, BLAS start-up and the first re-clustering happen here."""
+    got = []
+    with session.declare_subscriber("hsmc/warm/estimates", lambda s: got.append(1)):
+        sim = _hsmc(
+            "sim",
+            "-e",
+            ep,
+            "--no-multicast-scouting",
+            "--agent",
+            "warm",
+            "--scenario",
+            scenario,
+            "--steps",
+            str(WARM),
+            "--batch",
+            "100",
+            "--max-rate",
+            "--no-truth",
+            "--seed",
+            "99",
+        )
+        deadline = time.monotonic() + 120
+        while len(got) < WARM // 100 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        sim.wait(timeout=30)
+
+
 def end_to_end_rate(
     scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()
 ) -> float:
@@ -110,7 +142,9 @@ def end_to_end_rate(
 
     ep = f"tcp/127.0.0.1:{_port()}"
     flags = ["--no-multicast-scouting"]
-    learner = _hsmc("learn", "-l", ep, *flags, "--max-samples", str(steps), *_set_flags(sets))
+    learner = _hsmc(
+        "learn", "-l", ep, *flags, "--max-samples", str(steps + WARM), *_set_flags(sets)
+    )
     sim = None
     times: list[float] = []
     counts: list[int] = []
@@ -120,15 +154,14 @@ def end_to_end_rate(
 
             def on_est(sample: Any) -> None:
                 times.append(time.perf_counter())
-                n = len(
-                    wire.decode_estimates(sample.payload.to_bytes(), str(sample.encoding))["seq"]
-                )
-                counts.append(n)
+                payload = sample.payload.to_bytes()
+                counts.append(len(wire.decode_estimates(payload, str(sample.encoding))["seq"]))
                 if sum(counts) >= steps:
                     done.set()
 
             with s.declare_subscriber("hsmc/bench/estimates", on_est):
                 _wait_learner(s)
+                _warm_up(s, ep, scenario)
                 sim = _hsmc(
                     "sim",
                     "-e",
@@ -183,7 +216,7 @@ def latency(
         ep,
         "--no-multicast-scouting",
         "--max-samples",
-        str(steps),
+        str(steps + WARM),
         *_set_flags(sets),
     )
     sent = np.full(steps, np.nan)
@@ -205,6 +238,7 @@ def latency(
                 ),
             ):
                 _wait_learner(s)
+                _warm_up(s, ep, scenario)
                 pub = s.declare_publisher(
                     "hsmc/lat/samples",
                     encoding=wire.SAMPLES_PROTOBUF,
