@@ -42,7 +42,8 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
         choices=["thread", "process", "inline"],
         default="thread",
         help="where re-clustering runs: a background thread (default), a background process "
-        "(no GIL contention with learning; best latency) or inline. Estimates are identical.",
+        "(no GIL contention, but results cross a process boundary; may help with more cores) "
+        "or inline. Estimates are identical.",
     )
 
 
