@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from typing import Any
@@ -30,9 +31,10 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
-    if not args.listen and not args.config and not args.cfg:
+    from_file = bool(args.config or os.environ.get("ZENOH_CONFIG"))
+    if not args.listen and not from_file and not args.cfg:
         args.listen = ["tcp/0.0.0.0:7447"]
-    if args.mode is None and not args.config:
+    if args.mode is None and not from_file:
         args.mode = "router"
     try:
         session = open_session(args)
