@@ -122,6 +122,10 @@ class StopFlag:
         return self
 
     def _handler(self, signum: int, _frame: object) -> None:
+        if self.event.is_set():  # a second signal: the user insists, stop the hard way
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            raise KeyboardInterrupt
         self.signal = signum
         self.event.set()
 
