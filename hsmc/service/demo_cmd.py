@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     sinks, notes = _optional_sinks(args, out)
+    stop.install()  # again: rerun's native SIGINT handler replaces ours
     score = ScoreSink()
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     lsession = _session(listen=endpoint)
@@ -201,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
         pool.close()
     elapsed = time.monotonic() - t0
     _print_summary(args, report, score.ari(), elapsed, out, sinks, notes)
-    return 0 if report["samples"] >= args.steps else 1
+    return 0 if report["samples"] >= args.steps or stop.is_set() else 1
 
 
 def _print_summary(args, report, ari, elapsed, out, sinks, notes) -> None:  # noqa: ANN001

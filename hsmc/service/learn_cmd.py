@@ -170,6 +170,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"hsmc learn: {exc}", file=sys.stderr)
         pool.close()
         return 2
+    stop.install()  # again: rerun's native SIGINT handler replaces ours
     try:
         if args.input:
             try:
