@@ -187,3 +187,40 @@ def test_full_queue_drops_are_counted_never_silent() -> None:
     assert stream["samples"] + stream["dropped"] == n
     assert sum(e["messages"] for e in events if e["kind"] == "dropped") == stream["dropped"]
     assert stream["gaps"] > 0 and stream["missing"] <= stream["dropped"]
+
+
+def test_sigint_with_recording_sinks_exits_cleanly(tmp_path) -> None:
+    """SIGINT reaches the service even with the rerun sink (whose SDK installs its own
+    native handler): a clean exit within 5 s, recordings closed."""
+    pytest.importorskip("hsmc.sinks.rerun_sink")
+    rrd, mcap = tmp_path / "x.rrd", tmp_path / "x.mcap"
+    ep = endpoint(free_port())
+    with processes() as procs:
+        procs.append(
+            learner := hsmc("learn", "-l", ep, *ZFLAGS, "--rrd", str(rrd), "--mcap", str(mcap))
+        )
+        with zsession(ep) as s, s.declare_subscriber("hsmc/i1/estimates") as sub:
+            wait_alive(s, "hsmc/_alive/learner/*")
+            procs.append(
+                hsmc(
+                    "sim",
+                    "-e",
+                    ep,
+                    *ZFLAGS,
+                    "--agent",
+                    "i1",
+                    "--steps",
+                    "20000",
+                    "--batch",
+                    "50",
+                    "--rate",
+                    "2000",
+                )
+            )
+            collect(sub, lambda m: len(m) >= 20, timeout=60, settle=0)
+            learner.send_signal(signal.SIGINT)
+            rc, out, err = finish(learner, timeout=5.0)
+    assert rc == 0, err[-2000:]
+    n = json.loads(out.strip().splitlines()[-1])["agents"]["i1"]["stream"]["samples"]
+    assert 1000 <= n < 20000
+    assert rrd.stat().st_size > 0 and mcap.stat().st_size > 0
