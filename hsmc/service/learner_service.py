@@ -28,6 +28,8 @@ __all__ = ["LearnerService", "agent_of"]
 
 log = logging.getLogger(__name__)
 
+QUEUE_BYTES = 256 * 1024 * 1024  # payload bytes the queue may hold (besides its length)
+OVERSIZE = "hsmc/oversize"  # internal marker: payload too large, not copied
 MATCH_WAIT = 0.5  # seconds a new agent's publisher waits to learn about subscribers
 LINGER_SECONDS = 0.3  # before closing publishers, for queued messages to leave
 DRAIN_SECONDS = 1.5  # at shutdown, queued messages are still learned for at most this long
@@ -73,6 +75,7 @@ class LearnerService:
         self._q: queue.Queue[tuple[str, str, bytes, str]] = queue.Queue(maxsize=queue_size)
         self._drops: dict[str, int] = {}
         self._drops_lock = threading.Lock()
+        self._qbytes = 0  # payload bytes queued, guarded by _drops_lock
         self._pubs: dict[str, tuple[Any, Any, Any]] = {}  # agent -> (estimates, events, token)
         self._entities: list[Any] = []
         self._subs: list[Any] = []
@@ -134,18 +137,35 @@ class LearnerService:
 
     def _enqueue(self, kind: str, sample: Any) -> None:
         key = str(sample.key_expr)
-        item = (kind, key, sample.payload.to_bytes(), str(sample.encoding))
+        size = len(sample.payload)
+        if size > wire.MAX_PAYLOAD_BYTES:  # not even copied: reported as malformed later
+            item = (kind, key, b"", f"{OVERSIZE};{size}")
+        else:
+            item = (kind, key, sample.payload.to_bytes(), str(sample.encoding))
+        deadline = time.monotonic() + self.queue_block
+        while self._qbytes + len(item[2]) > QUEUE_BYTES and time.monotonic() < deadline:
+            time.sleep(0.001)  # the byte budget is full: back-pressure like a full queue
+        if self._qbytes + len(item[2]) <= QUEUE_BYTES:
+            try:
+                self._q.put(item, timeout=max(deadline - time.monotonic(), 0.0))
+                with self._drops_lock:
+                    self._qbytes += len(item[2])
+                return
+            except queue.Full:
+                pass
+        agent = agent_of(key, kind)  # a real stall: drop, count, report
+        with self._drops_lock:
+            self._drops[agent] = self._drops.get(agent, 0) + 1
+
+    def _take(self, timeout: float | None) -> tuple[str, str, bytes, str] | None:
+        """The next queued message (None if none within ``timeout``; 0 = don't wait)."""
         try:
-            self._q.put_nowait(item)
-            return
-        except queue.Full:
-            pass
-        try:  # back-pressure a short burst (BLOCK publishers then wait), drop a real stall
-            self._q.put(item, timeout=self.queue_block)
-        except queue.Full:
-            agent = agent_of(key, kind)
-            with self._drops_lock:
-                self._drops[agent] = self._drops.get(agent, 0) + 1
+            item = self._q.get(timeout=timeout) if timeout else self._q.get_nowait()
+        except queue.Empty:
+            return None
+        with self._drops_lock:
+            self._qbytes -= len(item[2])
+        return item
 
     def _on_samples(self, sample: Any) -> None:  # zenoh thread: copy and hand over only
         self._enqueue("samples", sample)
@@ -194,6 +214,9 @@ class LearnerService:
             log.warning("ignoring %s on %r: no agent id in the key", kind, key)
             return 0
         if kind == "truth":
+            if encoding.startswith(OVERSIZE):
+                log.warning("agent %s: oversize truth message dropped", agent)
+                return 0
             try:
                 truth = wire.decode_truth(payload, encoding)
             except ValueError as exc:
@@ -203,6 +226,11 @@ class LearnerService:
                 s.on_truth(agent, truth, payload, encoding)
             return 0
         proc = self.processor(agent)
+        if encoding.startswith(OVERSIZE):
+            size = int(encoding.rpartition(";")[2])
+            reason = f"oversize payload ({size} bytes > {wire.MAX_PAYLOAD_BYTES})"
+            self._publish_events(agent, [proc.reject(reason, size)])
+            return 0
         if agent in self.failed:
             self._publish_events(agent, [proc.report_dropped(1)])
             return 0
@@ -276,10 +304,7 @@ class LearnerService:
         self.started = t_tick = t_ckpt = time.monotonic()
         try:
             while not stop.is_set():
-                try:
-                    item = self._q.get(timeout=0.02)
-                except queue.Empty:
-                    item = None
+                item = self._take(0.02)
                 if item is not None:
                     self.handle(*item)
                 now = time.monotonic()
@@ -310,17 +335,16 @@ class LearnerService:
         self._subs.clear()
         deadline = time.monotonic() + DRAIN_SECONDS
         while time.monotonic() < deadline:
-            try:
-                item = self._q.get_nowait()
-            except queue.Empty:
+            item = self._take(0)
+            if item is None:
                 break
             self.handle(*item)
         left = 0
         while True:  # what the drain could not learn in time is dropped -- and counted
-            try:
-                kind, key, _payload, _enc = self._q.get_nowait()
-            except queue.Empty:
+            item = self._take(0)
+            if item is None:
                 break
+            kind, key = item[0], item[1]
             if kind == "samples":
                 left += 1
                 agent = agent_of(key, kind)
