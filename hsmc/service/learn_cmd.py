@@ -47,7 +47,12 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="seconds between periodic checkpoints (default 30)",
     )
-    p.add_argument("--max-samples", type=int, metavar="N", help="stop after N samples")
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        metavar="N",
+        help="stop after N samples (a resumed checkpoint's count too)",
+    )
     p.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument(
         "--idle-exit",
