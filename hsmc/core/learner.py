@@ -206,7 +206,7 @@ class Learner:
         cfg = self.config
         p_dup = self.p_dup
         states = self.protos.classify(x)
-        prevs = np.r_[self.last_state, states[:-1]]
+        prevs = np.concatenate(([self.last_state], states[:-1]))
         move = states != prevs
         n = len(x)
         post_idx = np.cumsum(move) - 1  # index of the latest transition at each sample
@@ -278,7 +278,7 @@ class Learner:
         if drop:
             seq = win.oldest(drop + 1)
             np.add.at(self.counts, (seq[:-1], seq[1:]), -1.0)
-        chain = np.r_[first, states] if first >= 0 else states
+        chain = np.concatenate(([first], states)) if first >= 0 else states
         if len(chain) > 1:
             np.add.at(self.counts, (chain[:-1], chain[1:]), 1.0)
         win.extend(states, labels[:, 0] if labels.ndim == 2 else labels)
@@ -374,15 +374,21 @@ class Learner:
     def _assemble(self, n, states, move, post_idx, posts, bits, vers, ctxs, start,
                   p_dup) -> Estimate:
         start_alpha, start_ids, start_ctx, start_ver = start
-        id_sets = [start_ids] + [ids for ids, _ in posts]
-        all_ids = np.unique(np.concatenate(id_sets)) if id_sets else np.zeros(0, np.int64)
-        col = {int(i): c for c, i in enumerate(all_ids)}
-        t_post = np.zeros((len(bits), len(all_ids)))
-        r = 0
-        for ids, post in posts:
-            cols = [col[int(i)] for i in ids]
-            t_post[r : r + len(post)][:, cols] = post
-            r += len(post)
+        if len(posts) == 1 and posts[0][0] is start_ids:  # the common case: one partition
+            order = np.argsort(start_ids)
+            all_ids = start_ids[order]
+            t_post = posts[0][1][:, order]
+            col = {int(i): c for c, i in enumerate(all_ids)}
+        else:
+            id_sets = [start_ids] + [ids for ids, _ in posts]
+            all_ids = np.unique(np.concatenate(id_sets))
+            col = {int(i): c for c, i in enumerate(all_ids)}
+            t_post = np.zeros((len(bits), len(all_ids)))
+            r = 0
+            for ids, post in posts:
+                cols = [col[int(i)] for i in ids]
+                t_post[r : r + len(post)][:, cols] = post
+                r += len(post)
         t_ctx = np.vstack(ctxs) if ctxs else np.zeros((0, self.n_levels), dtype=np.int64)
         before = post_idx < 0
         idx = np.maximum(post_idx, 0)

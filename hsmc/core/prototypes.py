@@ -75,8 +75,8 @@ class Prototypes:
     def update(self, x: np.ndarray, states: np.ndarray) -> None:
         """Apply one block of mini-batch k-means updates and refresh the scale."""
         m = np.bincount(states, minlength=self.n).astype(float)
-        sums = np.zeros_like(self.centers)
-        np.add.at(sums, states, x)
+        sums = np.stack([np.bincount(states, x[:, j], minlength=self.n)
+                         for j in range(x.shape[1])], axis=1)
         self.counts = np.minimum(self.counts + m, self.count_cap)
         won = m > 0
         step = (sums[won] - m[won, None] * self.centers[won]) / self.counts[won, None]
