@@ -84,8 +84,8 @@ RECLUSTER = ["thread"]  # the service's --recluster choice for this run
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
     """learn_many samples/s on the stream the simulator publishes (same config as the
     service: background re-clustering)."""
-    from .core.learner import Learner
     from .core.world import WallWorld, preset
+    from .learner import Learner
     from .service.common import LearnerPool
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)

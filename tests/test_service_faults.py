@@ -105,10 +105,6 @@ def test_malformed_input_is_counted_and_valid_samples_all_learned() -> None:
 
 
 def test_sigterm_checkpoint_and_resume_equal_uninterrupted(tmp_path) -> None:
-    from hsmc.core.learner import Learner
-
-    if not hasattr(Learner, "save"):
-        pytest.skip("Learner.save/load not available yet")
     steps, batch, seed = 6000, 100, 5
     ckpt = tmp_path / "ckpt"
     ep = endpoint(free_port())

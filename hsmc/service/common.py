@@ -49,7 +49,7 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
 
 def learner_config(items: list[str]) -> Any:
     """A ``LearnerConfig`` from ``FIELD=VALUE`` strings; ValueError names a bad field."""
-    from ..core.learner import LearnerConfig
+    from ..learner import LearnerConfig
 
     kwargs: dict[str, Any] = {}
     names = (
@@ -103,14 +103,14 @@ class LearnerPool:
             self.executor = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
 
     def new(self, agent: str = "") -> Any:
-        from ..core.learner import Learner
+        from ..learner import Learner
 
         if self.executor is None:
             return Learner(self.config)
         return Learner(self.config, executor=self.executor)
 
     def load(self, path: str) -> Any:
-        from ..core.learner import Learner
+        from ..learner import Learner
 
         if self.executor is None:
             return Learner.load(path)
