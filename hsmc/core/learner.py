@@ -36,7 +36,7 @@ class LearnerConfig:
     window: int = 30000  # transitions kept for the graphs
     first_recluster: int = 3000  # transitions before the first partition
     recluster_every: int = 10000  # transitions between re-clusterings
-    apply_delay: int = 200  # transitions between a trigger and its partition taking effect
+    apply_delay: int = 2000  # transitions between a trigger and its partition taking effect
     k: int | None = None
     k_max: int = 16
     n_levels: int = 2
