@@ -19,7 +19,7 @@ import numpy as np
 from .contexts import ContextModels
 from .prototypes import Prototypes
 from .recluster import Partition, ReclusterParams, recluster
-from .tracker import IdTable, match_ids, remap_posterior, track
+from .tracker import IdTable, local_index, match_ids, remap_posterior, track
 from .validate import check_batch
 from .window import TransitionWindow
 
@@ -344,8 +344,7 @@ class Learner:
         partition in effect before the new one)."""
         if self.partition is None:
             return np.full(len(level1_ids), -1, dtype=np.int64)
-        pos = {int(i): n for n, i in enumerate(self.level_ids[0])}
-        local = np.array([pos.get(int(i), -1) for i in level1_ids], dtype=np.int64)
+        local = local_index(self.level_ids[0], level1_ids)
         out = np.full(len(local), -1, dtype=np.int64)
         ok = local >= 0
         cur = local[ok]

@@ -15,7 +15,20 @@ import numpy as np
 from .contexts import ContextModels
 from .recursion import forward
 
-__all__ = ["track", "remap_posterior", "IdTable", "match_ids"]
+__all__ = ["track", "remap_posterior", "IdTable", "match_ids", "local_index"]
+
+
+def local_index(ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Position of each label in ``ids`` (-1 where it is not there), vectorized."""
+    ids = np.asarray(ids, dtype=np.int64)
+    labels = np.asarray(labels, dtype=np.int64)
+    if len(ids) == 0:
+        return np.full(len(labels), -1, dtype=np.int64)
+    order = np.argsort(ids)
+    pos = np.searchsorted(ids, labels, sorter=order)
+    pos = np.minimum(pos, len(ids) - 1)
+    found = order[pos]
+    return np.where(ids[found] == labels, found, -1).astype(np.int64)
 
 
 def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.ndarray):
@@ -60,8 +73,7 @@ def match_ids(
     from scipy.optimize import linear_sum_assignment
 
     k_old = len(table.ids)
-    pos = {int(i): n for n, i in enumerate(table.ids)}
-    old_local = np.array([pos.get(int(i), -1) for i in old_labels], dtype=np.int64)
+    old_local = local_index(table.ids, old_labels)
     ok = (old_local >= 0) & (new_labels >= 0)
     overlap = np.zeros((k_old, k_new))
     np.add.at(overlap, (old_local[ok], new_labels[ok]), 1.0)
