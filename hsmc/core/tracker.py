@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from .contexts import ContextModels
 from .recursion import forward
@@ -70,8 +71,6 @@ def match_ids(
     Returns the new table, the new ids, the retired ids, and the overlap matrix
     (old local x new local) for carrying the posterior over.
     """
-    from scipy.optimize import linear_sum_assignment
-
     k_old = len(table.ids)
     old_local = local_index(table.ids, old_labels)
     ok = (old_local >= 0) & (new_labels >= 0)

@@ -94,7 +94,13 @@ class LearnerPool:
         self.config = config
         self.executor: Any = None
         if recluster == "thread":
+            import sys
+
             self.executor = ThreadPoolExecutor(1, thread_name_prefix="recluster")
+            # A re-clustering thread keeps the GIL for up to the switch interval (5 ms by
+            # default) each time it gets it; a short interval bounds the wait of the
+            # receive path to a fraction of a millisecond at a small cost to the job.
+            sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
         elif recluster == "process":
             import multiprocessing
 
