@@ -8,9 +8,12 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import uuid
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
+
+import numpy as np
 
 __all__ = [
     "add_learner_args",
@@ -76,11 +79,25 @@ def learner_config(items: list[str]) -> Any:
 
 def _worker_init() -> None:
     """Re-clustering worker process: leave SIGINT/SIGTERM to the service, which shuts the
-    pool down itself (a Ctrl-C reaching the worker would break the pending job)."""
+    pool down itself (a Ctrl-C reaching the worker would break the pending job); run at
+    the lowest CPU priority so the receive path keeps its core; import (and compile) the
+    job's code now rather than when the first re-clustering is due."""
+    import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        os.nice(19)
+    except OSError:
+        pass
+    from ..core import recluster, recursion  # noqa: F401
+
+    recursion.forward(np.ones((2, 2)), np.zeros((2, 2)), np.full(2, 0.5))
+
+
+def _warm(_: int = 0) -> int:
+    return os.getpid()
 
 
 class LearnerPool:
@@ -107,6 +124,7 @@ class LearnerPool:
             # forkserver: never fork a process holding zenoh's runtime threads
             ctx = multiprocessing.get_context("forkserver")
             self.executor = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
+            self.executor.submit(_warm).result(timeout=120)  # start it before any sample
 
     def new(self, agent: str = "") -> Any:
         from ..learner import Learner
