@@ -25,6 +25,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/hsmc bench
+	$(PY) -m hsmc.bench_service
 
 eval: $(STAMP)
 	for s in translate5 translate-rotate-3x2 translate-continuous; do \

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sinks.base import NullSink
 from .common import LearnerPool, SinkUnavailable, add_learner_args, build_sinks, learner_config
 from .zconfig import StopFlag
 
@@ -46,7 +47,7 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-class ScoreSink:
+class ScoreSink(NullSink):
     """Keeps level contexts and the truth by seq, to score the run at the end."""
 
     def __init__(self) -> None:
@@ -54,24 +55,12 @@ class ScoreSink:
         self.ctx: list[np.ndarray] = []
         self.truth: dict[int, int] = {}
 
-    def on_samples(self, agent, batch, payload, encoding) -> None:  # noqa: D102
-        pass
-
     def on_truth(self, agent, truth, payload, encoding) -> None:  # noqa: D102
         self.truth.update(zip(truth.seq.tolist(), truth.config.tolist(), strict=True))
 
     def on_estimates(self, agent, batch, est, payload, encoding) -> None:  # noqa: D102
         self.seq.append(np.asarray(batch.seq))
         self.ctx.append(np.asarray(est.contexts).reshape(len(batch), -1))
-
-    def on_event(self, agent, event) -> None:  # noqa: D102
-        pass
-
-    def on_recluster(self, agent, learner) -> None:  # noqa: D102
-        pass
-
-    def close(self) -> None:  # noqa: D102
-        pass
 
     def ari(self) -> list[float]:
         """Adjusted Rand index per level over the second half of the run (where estimated)."""
