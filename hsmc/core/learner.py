@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from . import inspection
 from .contexts import ContextModels
+from .estimate import Estimate, assemble, concat, empty
 from .prototypes import Prototypes
 from .recluster import Partition, ReclusterParams, recluster
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
@@ -62,23 +64,6 @@ class LearnerConfig:
             n_levels=self.n_levels, em_iter=self.em_iter, trans_prior=self.trans_prior,
             entry_prior=self.entry_prior, seed=self.seed,
         )
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """Per-sample estimates. ``posterior[:, j]`` is the probability of level-1 context
-    ``context_ids[j]``; ids not in effect at a sample have probability 0. During warm-up
-    states and contexts are -1 and surprise is NaN."""
-
-    states: np.ndarray  # (n,)
-    contexts: np.ndarray  # (n, n_levels)
-    posterior: np.ndarray  # (n, K)
-    context_ids: np.ndarray  # (K,)
-    surprise: np.ndarray  # (n,) bits
-    version: np.ndarray  # (n,) partition version in effect
-
-    def __len__(self) -> int:
-        return len(self.states)
 
 
 class _Done:
@@ -157,7 +142,7 @@ class Learner:
                 chunk = x[i : i + room]
                 parts.append(self._block(chunk))
             i += len(chunk)
-        return self._concat(parts)
+        return concat(parts)
 
     def pop_events(self) -> list[dict[str, Any]]:
         """Events since the last call (re-clusterings, new and retired contexts)."""
@@ -200,7 +185,7 @@ class Learner:
             self.last_state = int(states[-1])
             self.marginal = self.counts.copy()
             self.p_dup = (self.n_duplicates + 1.0) / (len(states) + 1.0)
-        return self._empty(n)
+        return empty(n, self.n_levels, self.version)
 
     def _block(self, x: np.ndarray) -> Estimate:
         cfg = self.config
@@ -209,7 +194,6 @@ class Learner:
         prevs = np.concatenate(([self.last_state], states[:-1]))
         move = states != prevs
         n = len(x)
-        post_idx = np.cumsum(move) - 1  # index of the latest transition at each sample
         mv = np.flatnonzero(move)
         posts, bits, vers, ctxs = [], np.empty(len(mv)), np.empty(len(mv), np.int64), []
         start = self._current_view()
@@ -240,7 +224,7 @@ class Learner:
         self.n_samples += n
         if self.n_samples % cfg.block == 0:
             self._end_block()
-        return self._assemble(n, states, move, post_idx, posts, bits, vers, ctxs, start, p_dup)
+        return assemble(states, move, posts, bits, vers, ctxs, start, p_dup, self.n_levels)
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
@@ -362,68 +346,6 @@ class Learner:
         ctx = self._contexts_of(np.array([local]))[0]
         return self.alpha.copy(), self.level_ids[0], ctx, self.version
 
-    def _empty(self, n: int) -> Estimate:
-        return Estimate(
-            states=np.full(n, -1, dtype=np.int64),
-            contexts=np.full((n, self.n_levels), -1, dtype=np.int64),
-            posterior=np.zeros((n, 0)), context_ids=np.zeros(0, dtype=np.int64),
-            surprise=np.full(n, np.nan), version=np.full(n, self.version, dtype=np.int64),
-        )
-
-    def _assemble(self, n, states, move, post_idx, posts, bits, vers, ctxs, start,
-                  p_dup) -> Estimate:
-        start_alpha, start_ids, start_ctx, start_ver = start
-        if len(posts) == 1 and posts[0][0] is start_ids:  # the common case: one partition
-            order = np.argsort(start_ids)
-            all_ids = start_ids[order]
-            t_post = posts[0][1][:, order]
-            col = {int(i): c for c, i in enumerate(all_ids)}
-        else:
-            id_sets = [start_ids] + [ids for ids, _ in posts]
-            all_ids = np.unique(np.concatenate(id_sets))
-            col = {int(i): c for c, i in enumerate(all_ids)}
-            t_post = np.zeros((len(bits), len(all_ids)))
-            r = 0
-            for ids, post in posts:
-                cols = [col[int(i)] for i in ids]
-                t_post[r : r + len(post)][:, cols] = post
-                r += len(post)
-        t_ctx = np.vstack(ctxs) if ctxs else np.zeros((0, self.n_levels), dtype=np.int64)
-        before = post_idx < 0
-        idx = np.maximum(post_idx, 0)
-        posterior = t_post[idx] if len(bits) else np.zeros((n, len(all_ids)))
-        contexts = t_ctx[idx] if len(bits) else np.zeros((n, self.n_levels), dtype=np.int64)
-        version = vers[idx] if len(bits) else np.zeros(n, dtype=np.int64)
-        if before.any():
-            sp = np.zeros(len(all_ids))
-            if len(start_alpha):
-                sp[[col[int(i)] for i in start_ids]] = start_alpha
-            posterior[before] = sp
-            contexts[before] = start_ctx
-            version[before] = start_ver
-        surprise = np.where(move, bits[idx] if len(bits) else 0.0, -np.log2(p_dup))
-        return Estimate(states.astype(np.int64), contexts.astype(np.int64), posterior,
-                        all_ids.astype(np.int64), surprise, version.astype(np.int64))
-
-    @staticmethod
-    def _concat(parts: list[Estimate]) -> Estimate:
-        if len(parts) == 1:
-            return parts[0]
-        ids = np.unique(np.concatenate([p.context_ids for p in parts]))
-        col = {int(i): c for c, i in enumerate(ids)}
-        post = []
-        for p in parts:
-            m = np.zeros((len(p), len(ids)))
-            if p.posterior.shape[1]:
-                m[:, [col[int(i)] for i in p.context_ids]] = p.posterior
-            post.append(m)
-        return Estimate(
-            np.concatenate([p.states for p in parts]),
-            np.vstack([p.contexts for p in parts]), np.vstack(post), ids.astype(np.int64),
-            np.concatenate([p.surprise for p in parts]),
-            np.concatenate([p.version for p in parts]),
-        )
-
     def _level_occupancy(self) -> list[np.ndarray]:
         """Windowed share of transitions per context and level, for summaries."""
         if self.partition is None:
@@ -437,35 +359,8 @@ class Learner:
         return out
 
     def inspect(self) -> dict[str, Any]:
-        """What a viewer shows: prototypes (raw coordinates) with their level-1 context,
-        the spectral embedding of the transition graph (the paper's row-normalized
-        eigenvector matrix, first three dimensions) with node contexts, and the windowed
-        state transition counts with a permutation that groups prototypes by context (the
-        paper's block-diagonal picture)."""
-        n = self.config.n_prototypes
-        out: dict[str, Any] = {
-            "version": self.version, "levels": self.summary()["levels"],
-            "prototypes": self.protos.centers.copy() if self.protos.ready else np.zeros((0, 2)),
-            "prototype_context": np.full(n, -1, dtype=np.int64),
-            "embedding": np.zeros((0, 3)), "embedding_context": np.zeros(0, dtype=np.int64),
-            "transition_matrix": self.counts.copy(), "order": np.arange(n),
-        }
-        if self.partition is None or not self.protos.ready:
-            return out
-        ids = self.level_ids[0]
-        local = self.partition.models.entry.argmax(axis=1)
-        out["prototype_context"] = ids[local]
-        first = self.protos.centers[:, 0]
-        out["order"] = np.lexsort((first, local)).astype(np.int64)
-        emb = self.partition.embedding
-        if emb is not None and len(emb.nodes):
-            u = emb.vectors[:, : max(len(ids), 3)]
-            vec = (u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12))[:, :3]
-            out["embedding"] = np.pad(vec, ((0, 0), (0, 3 - vec.shape[1])))
-            if self.partition.node_labels is not None:
-                node_local = np.asarray(self.partition.node_labels)[emb.nodes]
-                out["embedding_context"] = np.where(node_local >= 0, ids[node_local], -1)
-        return out
+        """What a viewer shows (see :func:`hsmc.core.inspection.inspect`)."""
+        return inspection.inspect(self)
 
     @property
     def models(self) -> ContextModels | None:
