@@ -17,10 +17,11 @@ from scipy.cluster.vq import kmeans2
 __all__ = ["Prototypes", "nearest"]
 
 
-def nearest(x: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Index of the nearest center for each row of x (squared Euclidean)."""
-    d = (x * x).sum(1)[:, None] - 2.0 * x @ centers.T + (centers * centers).sum(1)[None, :]
-    return np.argmin(d, axis=1)
+def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) -> np.ndarray:
+    """Index of the nearest center for each row of x (squared Euclidean; |x|^2 is the
+    same for every center, so only |c|^2 - 2 x.c is compared). ``sq``: cached |c|^2."""
+    sq = (centers * centers).sum(1) if sq is None else sq
+    return np.argmin(sq[None, :] - 2.0 * (x @ centers.T), axis=1)
 
 
 class Prototypes:
@@ -38,6 +39,7 @@ class Prototypes:
         self._stat_sum: np.ndarray | None = None
         self._stat_sq: np.ndarray | None = None
         self._scaled: np.ndarray | None = None
+        self._sq: np.ndarray | None = None
 
     @property
     def ready(self) -> bool:
@@ -59,6 +61,7 @@ class Prototypes:
         self.centers = cent * self.scale + self.mean
         self.counts = np.bincount(lab, minlength=self.n).astype(float)[: self.n] + 1.0
         self._scaled = cent
+        self._sq = (cent * cent).sum(1)
 
     def _refresh_scale(self) -> None:
         mean = self._stat_sum / self._stat_n
@@ -67,10 +70,11 @@ class Prototypes:
         self.scale = np.sqrt(np.maximum(var, 1e-12))
         if self.centers is not None:
             self._scaled = (self.centers - self.mean) / self.scale
+            self._sq = (self._scaled * self._scaled).sum(1)
 
     def classify(self, x: np.ndarray) -> np.ndarray:
         """Nearest prototype of each raw sample, with the current scale."""
-        return nearest((x - self.mean) / self.scale, self._scaled)
+        return nearest((x - self.mean) / self.scale, self._scaled, self._sq)
 
     def update(self, x: np.ndarray, states: np.ndarray) -> None:
         """Apply one block of mini-batch k-means updates and refresh the scale."""
