@@ -1,16 +1,12 @@
-"""Grouping contexts: by reachability (same contingency) and into meta-states (level 2+).
+"""Meta-states (level 2 and up): contexts grouped by how the world moves between them.
 
-Both work on the context sequence of the window (MAP labels, duplicates dropped) and
-compare how often the agent moves between two groups with what the switching model's
-null predicts: if the world switched uniformly, moves a -> b would occur about
-``visits(a) * rate * share(b)`` times.
-
-- Two contexts the agent moves between far more often than switches explain are one
-  contingency cut in two (it reaches one from the other by its own actions): merged
-  before the level-1 models are refitted. This is how k is chosen without being given.
-- Contexts the world switches between more often than uniformly (nearby wall positions)
-  form a meta-state of the next level; when nothing stands out the level repeats the
-  one below, so a flat world does not get a spurious hierarchy.
+The window's context sequence, runs collapsed, is a transition graph between contexts.
+Moves between two groups are compared with a null in which each move leaves a group as
+often as observed and lands on any other group in proportion to how often that group is
+entered. Contexts the world switches between more often than that (nearby wall
+positions, say) form a meta-state of the next level; when nothing stands out the level
+repeats the one below, so a world of unrelated configurations gets no spurious
+hierarchy.
 """
 
 from __future__ import annotations
@@ -20,49 +16,45 @@ import numpy as np
 __all__ = ["context_flow", "agglomerate", "meta_levels"]
 
 
-def context_flow(labels: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Counts of moves between labels (k, k) in a label sequence with runs collapsed, and
-    the number of steps spent in each label (k,)."""
-    visits = np.bincount(labels[labels >= 0], minlength=k).astype(float)
+def context_flow(labels: np.ndarray, k: int) -> np.ndarray:
+    """Counts of moves between labels (k, k) in a label sequence with runs collapsed
+    (unknown labels, -1, are skipped)."""
     lab = labels[labels >= 0]
     runs = lab[np.r_[True, lab[1:] != lab[:-1]]] if len(lab) else lab
     flow = np.zeros((k, k))
     if len(runs) > 1:
         np.add.at(flow, (runs[:-1], runs[1:]), 1.0)
-    return flow, visits
+    return flow
 
 
-def _lift(flow: np.ndarray, visits: np.ndarray, rate: float | None) -> np.ndarray:
-    """Observed over null-expected moves between every pair, symmetrized."""
+def _lift(flow: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Observed over null-expected moves between every pair, symmetrized. Null: a move
+    out of a lands on another group b in proportion to b's share of all entries."""
     sym = flow + flow.T
-    out_moves = flow.sum(1)
-    share = (flow.sum(0) + 1.0) / (flow.sum() + len(flow))
-    if rate is None:  # null: moves leave a group as observed, land anywhere else at random
-        base = out_moves
-    else:  # null: the world switches at ``rate`` per step spent in a group
-        base = visits * rate
-    # share of b among targets other than a
-    denom = 1.0 - share[:, None]
-    exp_ab = base[:, None] * share[None, :] / np.maximum(denom, 1e-9)
+    exp_ab = flow.sum(1)[:, None] * share[None, :] / np.maximum(1.0 - share[:, None], 1e-9)
     expected = exp_ab + exp_ab.T
     np.fill_diagonal(expected, np.inf)
     return sym / np.maximum(expected, 1e-9)
 
 
-def agglomerate(
-    flow: np.ndarray, visits: np.ndarray, threshold: float, *, rate: float | None = None
-) -> np.ndarray:
+def agglomerate(flow: np.ndarray, threshold: float) -> np.ndarray:
     """Greedy merging of the pair with the highest lift while it exceeds ``threshold``.
 
-    Returns group index (k,) per label, groups numbered 0..g-1 by first appearance.
+    After each merge the lifts are recomputed on the merged flow, with each group's share
+    of entries counted on the original flow (moves inside a merged group included): a
+    group does not look rarer, and its neighbours more attractive, just because its
+    internal moves stopped counting.
+
+    Returns the group (k,) of each label, groups numbered 0..g-1 in order of their
+    smallest member.
     """
     k = len(flow)
     group = np.arange(k)
-    f, v = flow.copy(), visits.copy()
+    f = flow.copy()
+    share = (flow.sum(0) + 1.0) / (flow.sum() + k)
     alive = list(range(k))
     while len(alive) > 1:
-        sub = np.ix_(alive, alive)
-        lift = _lift(f[sub], v[alive], rate)
+        lift = _lift(f[np.ix_(alive, alive)], share[alive])
         i, j = np.unravel_index(np.argmax(lift), lift.shape)
         if not lift[i, j] > threshold:
             break
@@ -72,7 +64,7 @@ def agglomerate(
         f[a, a] = 0.0
         f[b] = 0.0
         f[:, b] = 0.0
-        v[a] += v[b]
+        share[a] += share[b]
         group[group == b] = a
         alive.remove(b)
     _, dense = np.unique(group, return_inverse=True)
@@ -87,8 +79,7 @@ def meta_levels(
     maps = []
     cur = labels
     for _ in range(n_levels - 1):
-        flow, visits = context_flow(cur, k)
-        g = agglomerate(flow, visits, threshold)
+        g = agglomerate(context_flow(cur, k), threshold)
         maps.append(g)
         cur = np.where(cur >= 0, g[np.maximum(cur, 0)], -1)
         k = int(g.max()) + 1 if len(g) else 0
