@@ -11,7 +11,7 @@ however the samples were batched.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -82,11 +82,6 @@ class InlineExecutor:
         return _Done(fn(*args))
 
 
-@dataclass
-class _Level:
-    table: IdTable = field(default_factory=IdTable)
-
-
 class Learner:
     """Online, hierarchical learner of sensorimotor contexts (see the README)."""
 
@@ -110,8 +105,7 @@ class Learner:
         self._block_x: list[np.ndarray] = []
         self._block_s: list[np.ndarray] = []
         self.partition: Partition | None = None
-        self.levels = [_Level() for _ in range(cfg.n_levels)]
-        self.level_ids: list[np.ndarray] = [np.zeros(0, dtype=np.int64)] * cfg.n_levels
+        self.tables = [IdTable() for _ in range(cfg.n_levels)]  # stable ids per level
         self.alpha = np.zeros(0)
         self.version = 0
         self.next_trigger = cfg.first_recluster
@@ -148,6 +142,11 @@ class Learner:
         """Events since the last call (re-clusterings, new and retired contexts)."""
         ev, self._events = self._events, []
         return ev
+
+    @property
+    def level_ids(self) -> list[np.ndarray]:
+        """Public context ids of each level, indexed by the partition's local contexts."""
+        return [t.ids for t in self.tables]
 
     @property
     def n_levels(self) -> int:
@@ -291,23 +290,21 @@ class Learner:
     def _install(self, part: Partition, old_labels: np.ndarray) -> bool:
         """Put a partition in effect; True if its level-1 contexts are the previous ones."""
         k = part.models.n_contexts
-        table, new, retired, overlap = match_ids(self.levels[0].table, old_labels,
-                                                 part.labels, k)
+        table, new, retired, overlap = match_ids(self.tables[0], old_labels, part.labels, k)
         self.alpha = remap_posterior(self.alpha, overlap) if len(self.alpha) else np.full(k, 1 / k)
-        self.levels[0].table = table
-        level_ids = [table.ids]
+        tables = [table]
         events = [(1, new, retired)]
-        cur_old, cur_new = old_labels, part.labels
+        cur_new = part.labels
         for lv, g in enumerate(part.level_maps, start=1):
-            old_top = self._lift_ids(cur_old, lv)
+            old_top = self._lift_ids(old_labels, lv)  # under the partition still in effect
             cur_new = g[cur_new]
-            tab, new_l, ret_l, _ = match_ids(self.levels[lv].table, old_top, cur_new,
+            tab, new_l, ret_l, _ = match_ids(self.tables[lv], old_top, cur_new,
                                             int(g.max()) + 1)
-            self.levels[lv].table = tab
-            level_ids.append(tab.ids)
+            tables.append(tab)
             events.append((lv + 1, new_l, ret_l))
         self.partition = part
-        self.level_ids = level_ids
+        self.tables = tables
+        level_ids = self.level_ids
         self.version += 1
         self._events.append({
             "kind": "recluster", "sample": self.n_samples, "transition": self.n_transitions,

@@ -37,7 +37,7 @@ def to_arrays(lr: Learner) -> dict[str, np.ndarray]:
         "n_duplicates": lr.n_duplicates, "last_state": lr.last_state, "version": lr.version,
         "next_trigger": lr.next_trigger, "events": lr._events, "p_dup": lr.p_dup,
         "interval": lr.interval,
-        "next_ids": [lv.table.next_id for lv in lr.levels], "partition": None,
+        "next_ids": [t.next_id for t in lr.tables], "partition": None,
         "pending": None,
     }
     if lr.protos.ready:
@@ -51,9 +51,8 @@ def to_arrays(lr: Learner) -> dict[str, np.ndarray]:
     a["alpha"] = lr.alpha
     if lr.partition is None:
         a["marginal"] = lr.marginal
-    for i, lv in enumerate(lr.levels):
-        a[f"level{i}.table"] = lv.table.ids
-        a[f"level{i}.ids"] = lr.level_ids[i]
+    for i, t in enumerate(lr.tables):
+        a[f"level{i}.ids"] = t.ids
     if lr.partition is not None:
         p = lr.partition
         m = p.models
@@ -103,9 +102,8 @@ def from_arrays(a: dict[str, np.ndarray], executor=None, cls=None) -> Learner:
     lr.alpha = a["alpha"].astype(float)
     if "marginal" in a:
         lr.marginal = a["marginal"].astype(float)
-    for i, lv in enumerate(lr.levels):
-        lv.table = IdTable(a[f"level{i}.table"].astype(np.int64), meta["next_ids"][i])
-    lr.level_ids = [a[f"level{i}.ids"].astype(np.int64) for i in range(len(lr.levels))]
+    lr.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)
+                 for i, nxt in enumerate(meta["next_ids"])]
     pm = meta["partition"]
     if pm is not None:
         models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
