@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
-from .core.metrics import adjusted_rand
 from .core.recluster import recluster
 from .core.spectral import spectral_partition
-from .core.world import WallWorld, preset
+from .evaluation.metrics import adjusted_rand
 from .learner import Learner, LearnerConfig
+from .sim.wall import WallWorld, preset
 
 __all__ = ["run_bench", "register"]
 

@@ -84,9 +84,9 @@ RECLUSTER = ["thread"]  # the service's --recluster choice for this run
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
     """learn_many samples/s on the stream the simulator publishes (same config as the
     service: background re-clustering)."""
-    from .core.world import WallWorld, preset
     from .learner import Learner
     from .service.common import LearnerPool
+    from .sim.wall import WallWorld, preset
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
     pool = LearnerPool(None, recluster=RECLUSTER[0])  # the service's executor
@@ -205,7 +205,7 @@ def latency(
     import zenoh
 
     from . import wire
-    from .core.world import WallWorld, preset
+    from .sim.wall import WallWorld, preset
     from .types import SampleBatch
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)

@@ -14,7 +14,7 @@ import sys
 
 # command name -> module exposing register(subparsers)
 COMMANDS: dict[str, str] = {
-    "eval": "hsmc.eval",
+    "eval": "hsmc.evaluation.evaluate",
     "bench": "hsmc.bench",
     "sim": "hsmc.service.sim_cmd",
     "learn": "hsmc.service.learn_cmd",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import sys
 
-from hsmc.core.world import PRESETS
+from hsmc.sim.wall import PRESETS
 from hsmc.recording.synth import write_sim_recording
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -4,7 +4,7 @@ second half scored), with margins below what these seeds measure (README table).
 import numpy as np
 import pytest
 
-from hsmc.eval import RunSpec, evaluate_run
+from hsmc.evaluation.evaluate import RunSpec, evaluate_run
 
 
 @pytest.fixture(scope="module")

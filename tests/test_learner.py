@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from hsmc import Learner, LearnerConfig
-from hsmc.core.world import WallWorld, preset
+from hsmc.sim.wall import WallWorld, preset
 
 SMALL = dict(n_prototypes=60, warmup=400, first_recluster=1000, recluster_every=1500,
              window=4000, apply_delay=50)

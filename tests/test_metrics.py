@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score
 
-from hsmc.core.metrics import adjusted_rand, eta_squared, switch_latency
+from hsmc.evaluation.metrics import adjusted_rand, eta_squared, switch_latency
 
 
 def test_ari_matches_sklearn():

@@ -250,7 +250,7 @@ class _FakeLearner:
 def test_rerun_sink_writes_views_and_verifies(tmp_path: Path) -> None:
     from types import SimpleNamespace
 
-    from hsmc.core.world import WallWorld, preset
+    from hsmc.sim.wall import WallWorld, preset
     from hsmc.sinks.rerun_sink import RerunSink
     from hsmc.types import SampleBatch, TruthBatch
 

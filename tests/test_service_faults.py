@@ -27,7 +27,7 @@ from test_service_support import (
 zenoh = pytest.importorskip("zenoh")
 
 from hsmc import wire  # noqa: E402
-from hsmc.core.world import WallWorld, preset  # noqa: E402
+from hsmc.sim.wall import WallWorld, preset  # noqa: E402
 from hsmc.types import SampleBatch  # noqa: E402
 
 

@@ -155,8 +155,8 @@ def estimates_by_seq(msgs: list[tuple[str, bytes, str]]) -> dict[int, dict[str, 
 
 def offline_estimates(scenario: str, seed: int, steps: int, batch: int) -> Any:
     """The same stream learned in-process (same batching): the reference for live runs."""
-    from hsmc.core.world import WallWorld, preset
     from hsmc.learner import Learner
+    from hsmc.sim.wall import WallWorld, preset
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
     learner = Learner()
@@ -170,8 +170,8 @@ def offline_estimates(scenario: str, seed: int, steps: int, batch: int) -> Any:
 def offline_by_seq(scenario: str, seed: int, steps: int, batch: int) -> dict[int, dict[str, Any]]:
     """Like ``estimates_by_seq`` for the in-process run of the same stream and batching."""
     from hsmc import wire
-    from hsmc.core.world import WallWorld, preset
     from hsmc.learner import Learner
+    from hsmc.sim.wall import WallWorld, preset
     from hsmc.types import SampleBatch
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)

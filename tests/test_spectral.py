@@ -1,8 +1,8 @@
 import numpy as np
 import scipy.sparse as sp
 
-from hsmc.core.metrics import adjusted_rand
 from hsmc.core.spectral import spectral_partition
+from hsmc.evaluation.metrics import adjusted_rand
 
 
 def planted(n_blocks, size, p_in=0.9, degree=10, seed=0):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hsmc.core.world import DEG, WallWorld, laser_range, preset
+from hsmc.sim.wall import DEG, WallWorld, laser_range, preset
 
 
 def test_chunking_does_not_change_the_stream():

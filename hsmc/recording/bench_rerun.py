@@ -49,7 +49,7 @@ def _run(chunks: list[Any], sink: Any | None) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Print a JSON line: samples/s without and with the sink, and the overhead ratios."""
-    from hsmc.core.world import WallWorld, preset
+    from hsmc.sim.wall import WallWorld, preset
     from hsmc.sinks.rerun_sink import RerunSink
 
     p = argparse.ArgumentParser(description=__doc__)

@@ -31,7 +31,7 @@ def _split(key: str) -> tuple[str, str] | None:
 def _distance_range(path: str) -> tuple[float, float]:
     """The continuous world's distance range: from the run metadata if recorded, else the
     simulator's default."""
-    from hsmc.core.world import WorldConfig
+    from hsmc.sim.wall import WorldConfig
 
     from .mcap_cmd import info
 

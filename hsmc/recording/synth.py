@@ -25,7 +25,7 @@ def write_sim_recording(
 ) -> int:
     """Simulate ``steps`` steps of ``scenario`` and record them; returns messages written.
     ``encoding`` is ``protobuf`` or ``json``; ``overrides`` go to the world preset."""
-    from hsmc.core.world import WallWorld, preset
+    from hsmc.sim.wall import WallWorld, preset
     from hsmc.sinks.mcap_sink import McapWriter, hsmc_version
     from hsmc.types import SampleBatch, TruthBatch
     from hsmc.wire import (

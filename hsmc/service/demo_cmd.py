@@ -26,7 +26,7 @@ log = logging.getLogger("hsmc.demo")
 
 
 def register(subparsers: Any) -> None:
-    from ..core.world import PRESETS
+    from ..sim.wall import PRESETS
 
     p = subparsers.add_parser(
         "demo",

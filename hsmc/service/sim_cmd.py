@@ -18,7 +18,7 @@ log = logging.getLogger("hsmc.sim")
 
 
 def register(subparsers: Any) -> None:
-    from ..core.world import PRESETS
+    from ..sim.wall import PRESETS
 
     p = subparsers.add_parser(
         "sim",
@@ -72,7 +72,7 @@ def publish_sim(
     import zenoh
 
     from .. import wire
-    from ..core.world import WallWorld, preset
+    from ..sim.wall import WallWorld, preset
     from ..types import SampleBatch, TruthBatch
 
     world = WallWorld(preset(scenario, **(overrides or {})), seed=seed)

@@ -89,8 +89,8 @@ def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_pr
     switching filter) with per-context models estimated from the TRUE labels of the
     steps before half: the ceiling for a causal learner, which, unlike a model told the
     configuration at every step, must pay to notice each switch."""
-    from .contexts import estimate_models
-    from .tracker import track
+    from ..core.contexts import estimate_models
+    from ..core.tracker import track
 
     moved = np.r_[True, states[1:] != states[:-1]]
     idx = np.flatnonzero(moved)

@@ -12,8 +12,8 @@ import scipy.sparse as sp
 from scipy.cluster.vq import kmeans2
 from scipy.sparse.linalg import eigs
 
-from .prototypes import nearest
-from .spectral import largest_component, njw_labels, symmetrize
+from ..core.prototypes import nearest
+from ..core.spectral import largest_component, njw_labels, symmetrize
 
 __all__ = ["paper_states", "paper_labels"]
 

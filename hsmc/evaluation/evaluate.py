@@ -11,16 +11,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.baseline import paper_labels, paper_states
-from .core.metrics import (
+from ..learner import Learner, LearnerConfig
+from ..sim.wall import PRESETS, WallWorld, preset
+from .baseline import paper_labels, paper_states
+from .metrics import (
     adjusted_rand,
     eta_squared,
     filter_oracle_bits,
     reference_bits,
     switch_latency,
 )
-from .core.world import PRESETS, WallWorld, preset
-from .learner import Learner, LearnerConfig
 
 __all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
 
