@@ -67,10 +67,10 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         # one full re-clustering job of the default window
         states, _ = lr.window.ordered()
         t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config.params(), None)
+        recluster(states, lr.config.n_prototypes, lr.config, None)
         out["recluster_job_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config.params(), 5)
+        recluster(states, lr.config.n_prototypes, lr.config, 5)
         out["recluster_job_warm_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # spectral step on a planted 4 096-node graph, k = 16

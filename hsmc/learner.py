@@ -8,7 +8,8 @@ from __future__ import annotations
 import os
 
 from .core import snapshot
-from .core.learner import Estimate, InlineExecutor, LearnerConfig
+from .core.config import LearnerConfig
+from .core.learner import Estimate, InlineExecutor
 from .core.learner import Learner as CoreLearner
 
 __all__ = ["Learner", "LearnerConfig", "Estimate", "InlineExecutor"]

@@ -11,59 +11,22 @@ however the samples were batched.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from . import inspection
+from .config import LearnerConfig
 from .contexts import ContextModels
 from .estimate import Estimate, assemble, concat, empty
 from .prototypes import Prototypes
-from .recluster import Partition, ReclusterParams, recluster
+from .recluster import Partition, recluster
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
 from .validate import check_batch
 from .window import TransitionWindow
 
 __all__ = ["LearnerConfig", "Learner", "Estimate", "InlineExecutor"]
-
-
-@dataclass(frozen=True)
-class LearnerConfig:
-    """Documented defaults. ``k=None``: the number of contexts is chosen automatically."""
-
-    n_prototypes: int = 150
-    warmup: int = 1000  # samples before the first prototypes
-    block: int = 100  # prototype update period, samples
-    window: int = 30000  # transitions kept for the graphs
-    first_recluster: int = 3000  # transitions before the first partition
-    recluster_every: int = 10000  # transitions between re-clusterings
-    apply_delay: int = 2000  # transitions between a trigger and its partition taking effect
-    k: int | None = None
-    k_max: int = 16
-    n_levels: int = 2
-    meta_threshold: float = 2.0
-    em_iter: int = 10
-    trans_prior: float = 2.0
-    entry_prior: float = 2.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.n_prototypes < 2 or self.warmup < self.n_prototypes:
-            raise ValueError("need n_prototypes >= 2 and warmup >= n_prototypes")
-        if self.n_levels < 1 or self.block < 1 or self.apply_delay < 0:
-            raise ValueError("n_levels and block must be >= 1, apply_delay >= 0")
-        if self.k is not None and not 1 <= self.k <= self.k_max:
-            raise ValueError("k must be in [1, k_max]")
-        if self.window < self.first_recluster or self.recluster_every < 1:
-            raise ValueError("window must hold first_recluster transitions")
-
-    def params(self) -> ReclusterParams:
-        return ReclusterParams(
-            k=self.k, k_max=self.k_max, meta_threshold=self.meta_threshold,
-            n_levels=self.n_levels, em_iter=self.em_iter, trans_prior=self.trans_prior,
-            entry_prior=self.entry_prior, seed=self.seed,
-        )
 
 
 class _Done:
@@ -88,7 +51,7 @@ class Learner:
     def __init__(self, config: LearnerConfig | None = None, *, executor=None, **overrides):
         cfg = config or LearnerConfig()
         if overrides:
-            cfg = LearnerConfig(**{**asdict(cfg), **overrides})
+            cfg = cfg.replace(**overrides)
         self.config = cfg
         self.executor = executor or InlineExecutor()
         self.protos = Prototypes(cfg.n_prototypes, seed=cfg.seed)
@@ -272,7 +235,7 @@ class Learner:
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config.params(), k_hint, prev_models)
+                                      self.config, k_hint, prev_models)
         self.pending = {"apply_at": self.n_transitions + self.config.apply_delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint}

@@ -13,28 +13,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .config import LearnerConfig
 from .contexts import ContextModels, fit_models, smooth
 from .hierarchy import meta_levels
 from .recursion import forward
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
 
-__all__ = ["ReclusterParams", "Partition", "recluster"]
-
-
-@dataclass(frozen=True)
-class ReclusterParams:
-    k: int | None = None  # fixed number of level-1 contexts (None: chosen automatically)
-    k_max: int = 16
-    meta_threshold: float = 2.0  # lift above which contexts join a meta-state
-    n_levels: int = 2
-    em_iter: int = 10
-    em_iter_search: int = 5  # EM iterations per candidate k
-    parsimony: bool = False  # one-standard-error rule towards fewer contexts
-    trans_prior: float = 2.0
-    entry_prior: float = 2.0
-    min_share: float = 0.01  # contexts with less occupancy are pruned
-    seed: int = 0
+__all__ = ["Partition", "recluster"]
 
 
 @dataclass(frozen=True)
@@ -49,7 +35,7 @@ class Partition:
     info: dict = field(default_factory=dict)
 
 
-def _fit(prev, cur, labels, n_states, p: ReclusterParams, n_iter: int | None = None):
+def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = None):
     return fit_models(
         prev,
         cur,
@@ -68,7 +54,7 @@ def _dense(labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _heldout(states, labels, n_states, p: ReclusterParams) -> np.ndarray:
+def _heldout(states, labels, n_states, p: LearnerConfig) -> np.ndarray:
     """Per-transition log-likelihood of the last quarter of the window under models
     fitted (seeded by ``labels`` of the first three quarters' transitions) on the first
     three quarters: contexts are judged by how well they predict."""
@@ -91,7 +77,7 @@ def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
     return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
 
 
-def _merge_clones(states, gamma, entry, n_states, p: ReclusterParams):
+def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig):
     """Merge pairs of contexts that cover overlapping states when the merged model
     predicts the held-out quarter at least as well: a curve cut into two pieces by an
     unlucky seeding is one contingency (pooling its data then predicts better), while
@@ -119,7 +105,7 @@ def _merge_clones(states, gamma, entry, n_states, p: ReclusterParams):
 
 
 def _search_k(
-    score, k_hint: int | None, k_max: int, parsimony: bool = True
+    score, k_hint: int | None, k_max: int, parsimony: bool
 ) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
     is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
@@ -157,7 +143,7 @@ def _search_k(
 def recluster(
     states: np.ndarray,
     n_states: int,
-    p: ReclusterParams,
+    p: LearnerConfig,
     k_hint: int | None = None,
     prev_models: ContextModels | None = None,
 ) -> Partition:

@@ -120,7 +120,7 @@ def from_arrays(a: dict[str, np.ndarray], executor=None, cls=None) -> Learner:
         states = a["pending.states"].astype(np.int64)
         prev = lr.partition.models if lr.partition is not None else None
         future = lr.executor.submit(recluster, states, lr.config.n_prototypes,
-                                    lr.config.params(), pend["k_hint"], prev)
+                                    lr.config, pend["k_hint"], prev)
         lr.pending = {**pend, "future": future, "states": states,
                       "labels": a["pending.labels"].astype(np.int64)}
     return lr

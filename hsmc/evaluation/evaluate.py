@@ -58,7 +58,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     chunk = WallWorld(world_cfg, seed=spec.seed).step(spec.steps)
     cfg = learner_config or LearnerConfig()
     if spec.k is not None:
-        cfg = LearnerConfig(**{**cfg.__dict__, "k": spec.k})
+        cfg = cfg.replace(k=spec.k)
     learner = Learner(cfg)
     t0 = time.perf_counter()
     parts = [learner.learn_many(chunk.motor[i : i + spec.batch], chunk.sensor[i : i + spec.batch])

@@ -5,10 +5,9 @@ disables the flag that needs it)."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import logging
 import os
+import textwrap
 import uuid
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
@@ -31,6 +30,14 @@ class SinkUnavailable(RuntimeError):
 
 
 def add_learner_args(parser: argparse.ArgumentParser) -> None:
+    """``--set FIELD=VALUE`` and ``--recluster``; the learner fields (name, default,
+    meaning) are listed at the end of ``--help``."""
+    from ..core.config import describe_fields
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.description = textwrap.fill(parser.description or "", 88)
+    parser.epilog = "learner fields (--set FIELD=VALUE; name, default, meaning):\n" + \
+        describe_fields()
     g = parser.add_argument_group("learner")
     g.add_argument(
         "--set",
@@ -38,7 +45,8 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="FIELD=VALUE",
-        help="set a LearnerConfig field (VALUE parsed as JSON when possible), repeatable",
+        help="set a learner field (listed below; VALUE parsed as JSON when possible, "
+        "e.g. k=5, k=null, parsimony=true), repeatable",
     )
     g.add_argument(
         "--recluster",
@@ -52,28 +60,11 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
 
 def learner_config(items: list[str]) -> Any:
     """A ``LearnerConfig`` from ``FIELD=VALUE`` strings; ValueError names a bad field."""
-    from ..learner import LearnerConfig
+    from ..core.config import LearnerConfig
 
-    kwargs: dict[str, Any] = {}
-    names = (
-        {f.name for f in dataclasses.fields(LearnerConfig)}
-        if dataclasses.is_dataclass(LearnerConfig)
-        else None
-    )
-    for item in items:
-        key, sep, raw = item.partition("=")
-        key = key.strip().replace("-", "_")
-        if not sep:
-            raise ValueError(f"--set {item!r}: expected FIELD=VALUE")
-        if names is not None and key not in names:
-            raise ValueError(f"--set: unknown learner field {key!r}; known: {sorted(names)}")
-        try:
-            kwargs[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            kwargs[key] = raw
     try:
-        return LearnerConfig(**kwargs)
-    except TypeError as exc:
+        return LearnerConfig.from_items(items)
+    except ValueError as exc:
         raise ValueError(f"--set: {exc}") from None
 
 

@@ -1,0 +1,160 @@
+"""The learner's one configuration: every field with its default, meaning and allowed values.
+
+The defaults are what the learner runs with; ``k=None`` lets it choose the number of
+contexts itself. Each field is checked on construction, one at a time, in the style of
+scikit-learn's ``_parameter_constraints``: a bad value raises ``ValueError`` naming the
+field, what it accepts and the value given (``n_prototypes must be an int >= 2, got
+'abc'``). Rules between fields name both fields.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from numbers import Integral, Real
+from typing import Any
+
+__all__ = ["LearnerConfig", "Interval", "describe_fields"]
+
+
+class Interval:
+    """Numbers of one type in a range: ``Interval(Integral, 2, None)`` is an int >= 2;
+    ``closed`` says which ends are included (``"left"``, ``"right"``, ``"both"``,
+    ``"neither"``)."""
+
+    def __init__(self, kind: type, low: float | None, high: float | None,
+                 closed: str = "both") -> None:
+        self.kind, self.low, self.high, self.closed = kind, low, high, closed
+
+    def accepts(self, value: Any) -> bool:
+        if isinstance(value, bool) or not isinstance(value, self.kind):
+            return False
+        if isinstance(value, Real) and not math.isfinite(value):  # NaN, inf
+            return False
+        lo_ok = self.low is None or (value >= self.low if self.closed in ("left", "both")
+                                     else value > self.low)
+        hi_ok = self.high is None or (value <= self.high if self.closed in ("right", "both")
+                                      else value < self.high)
+        return lo_ok and hi_ok
+
+    def __str__(self) -> str:
+        name = "an int" if self.kind is Integral else "a number"
+        left = ">=" if self.closed in ("left", "both") else ">"
+        right = "<=" if self.closed in ("right", "both") else "<"
+        if self.high is None:
+            return f"{name} >= {self.low}" if left == ">=" else f"{name} > {self.low}"
+        if self.low is None:
+            return f"{name} {right} {self.high}"
+        lb = "[" if left == ">=" else "("
+        rb = "]" if right == "<=" else ")"
+        return f"{name} in {lb}{self.low}, {self.high}{rb}"
+
+
+class _Bool:
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, bool)
+
+    def __str__(self) -> str:
+        return "true or false"
+
+
+def _spec(default: Any, meaning: str, *allowed: Any) -> Any:
+    """A dataclass field with its one-line meaning and its allowed values (``None`` is
+    allowed when listed)."""
+    return field(default=default, metadata={"help": meaning, "allowed": allowed})
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Documented defaults. ``k=None``: the number of contexts is chosen automatically."""
+
+    n_prototypes: int = _spec(150, "prototype states (discretization of the samples)",
+                              Interval(Integral, 2, None))
+    warmup: int = _spec(1000, "samples before the first prototypes", Interval(Integral, 1, None))
+    block: int = _spec(100, "prototype update period, samples", Interval(Integral, 1, None))
+    window: int = _spec(30000, "transitions kept for the graphs", Interval(Integral, 1, None))
+    first_recluster: int = _spec(3000, "transitions before the first partition",
+                                 Interval(Integral, 1, None))
+    recluster_every: int = _spec(10000, "transitions between re-clusterings (doubles while "
+                                 "stable, up to window)", Interval(Integral, 1, None))
+    apply_delay: int = _spec(2000, "transitions between a trigger and its partition taking "
+                             "effect", Interval(Integral, 0, None))
+    k: int | None = _spec(None, "fixed number of level-1 contexts (null: chosen automatically)",
+                          None, Interval(Integral, 1, None))
+    k_max: int = _spec(16, "largest number of level-1 contexts considered",
+                       Interval(Integral, 1, None))
+    n_levels: int = _spec(2, "levels of contexts (level 1 and the meta-state levels above)",
+                          Interval(Integral, 1, None))
+    meta_threshold: float = _spec(2.0, "lift above which contexts join a meta-state",
+                                  Interval(Real, 0, None))
+    em_iter: int = _spec(10, "EM iterations of the final fit", Interval(Integral, 1, None))
+    trans_prior: float = _spec(2.0, "prior weight of a context's transition rows",
+                               Interval(Real, 0, None, closed="neither"))
+    entry_prior: float = _spec(2.0, "prior weight of a context's entry distribution",
+                               Interval(Real, 0, None, closed="neither"))
+    seed: int = _spec(0, "random seed (k-means++ seeding, spectral step)",
+                      Interval(Integral, 0, None))
+    em_iter_search: int = _spec(5, "EM iterations per candidate k and held-out score",
+                                Interval(Integral, 1, None))
+    parsimony: bool = _spec(False, "one-standard-error rule towards fewer contexts when "
+                            "choosing k", _Bool())
+    min_share: float = _spec(0.01, "contexts with a smaller share of the window are pruned",
+                             Interval(Real, 0, 1, closed="left"))
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_field(f.name, getattr(self, f.name), f.metadata["allowed"])
+        if self.warmup < self.n_prototypes:
+            raise ValueError(f"warmup must be >= n_prototypes ({self.n_prototypes}), "
+                             f"got {self.warmup}")
+        if self.window < self.first_recluster:
+            raise ValueError(f"window must be >= first_recluster ({self.first_recluster}), "
+                             f"got {self.window}")
+        if self.k is not None and self.k > self.k_max:
+            raise ValueError(f"k must be <= k_max ({self.k_max}), got {self.k}")
+        if self.k is None and self.k_max < 2:
+            raise ValueError(f"k_max must be >= 2 when k is null (k is chosen among at least "
+                             f"two candidates), got {self.k_max}")
+
+    def replace(self, **changes: Any) -> LearnerConfig:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    @classmethod
+    def from_items(cls, items: list[str], base: LearnerConfig | None = None) -> LearnerConfig:
+        """A config from ``FIELD=VALUE`` strings (VALUE parsed as JSON when it can be, so
+        ``k=null``, ``parsimony=true``, ``trans_prior=1.5``); ValueError names the field."""
+        names = {f.name for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for item in items:
+            key, sep, raw = item.partition("=")
+            key = key.strip().replace("-", "_")
+            if not sep:
+                raise ValueError(f"{item!r}: expected FIELD=VALUE")
+            if key not in names:
+                known = ", ".join(f.name for f in fields(cls))
+                raise ValueError(f"unknown learner field {key!r}; known: {known}")
+            try:
+                kwargs[key] = json.loads(raw)
+            except json.JSONDecodeError:
+                kwargs[key] = raw
+        return replace(base, **kwargs) if base is not None else cls(**kwargs)
+
+
+def _check_field(name: str, value: Any, allowed: tuple[Any, ...]) -> None:
+    if value is None and None in allowed:
+        return
+    checks = [a for a in allowed if a is not None]
+    if any(c.accepts(value) for c in checks):
+        return
+    what = " or ".join((["None"] if None in allowed else []) + [str(c) for c in checks])
+    raise ValueError(f"{name} must be {what}, got {value!r}")
+
+
+def describe_fields() -> str:
+    """One line per field: name, default and meaning (for ``--help``)."""
+    rows = [(f.name, json.dumps(f.default), f.metadata["help"]) for f in fields(LearnerConfig)]
+    wn = max(len(r[0]) for r in rows)
+    wd = max(len(r[1]) for r in rows)
+    return "\n".join(f"  {n:<{wn}}  {d:<{wd}}  {h}" for n, d, h in rows)
