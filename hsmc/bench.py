@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
+from . import Learner, LearnerConfig
 from .core.recluster import recluster
 from .core.spectral import spectral_partition
 from .evaluation.metrics import adjusted_rand
-from .learner import Learner, LearnerConfig
 from .sim.wall import WallWorld, preset
 
 __all__ = ["run_bench", "register"]
@@ -65,7 +65,7 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         out["ingest_samples_per_s"] = max(rates)
         out["ingest_samples_per_s_median"] = float(np.median(rates))
         # one full re-clustering job of the default window
-        states, _ = lr.window.ordered()
+        states = lr.state_dict()["window.states"]  # the window, oldest first
         t0 = time.perf_counter()
         recluster(states, lr.config.n_prototypes, lr.config, None)
         out["recluster_job_s"] = time.perf_counter() - t0

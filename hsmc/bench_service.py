@@ -84,7 +84,7 @@ RECLUSTER = ["thread"]  # the service's --recluster choice for this run
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
     """learn_many samples/s on the stream the simulator publishes (same config as the
     service: background re-clustering)."""
-    from .learner import Learner
+    from . import Learner
     from .service.common import LearnerPool
     from .sim.wall import WallWorld, preset
 

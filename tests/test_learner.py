@@ -150,3 +150,34 @@ def test_inspect_gives_the_viewer_its_pictures(stream):
     tm = info["transition_matrix"][np.ix_(info["order"], info["order"])]
     same = ctx[:, None] == ctx[None, :]
     assert tm[same].sum() > 0.7 * tm.sum()
+
+
+def test_state_dict_round_trip_and_load_into_a_used_learner(stream):
+    lr = Learner(**SMALL)
+    lr.learn_many(stream.motor[:2500], stream.sensor[:2500])
+    state = lr.state_dict()
+    assert all(isinstance(v, np.ndarray) for k, v in state.items() if k != "meta")
+    used = Learner(**SMALL)
+    used.learn_many(stream.motor[:4000], stream.sensor[:4000])  # a different state
+    used.load_state(state)
+    fresh = Learner.from_state(state)
+    a = lr.learn_many(stream.motor[2500:], stream.sensor[2500:])
+    for other in (used, fresh):
+        b = other.learn_many(stream.motor[2500:], stream.sensor[2500:])
+        for field in ("states", "surprise", "contexts", "posterior", "context_ids"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    with pytest.raises(ValueError, match="another config"):
+        Learner().load_state(state)
+
+
+def test_view_is_a_copy(stream):
+    lr = Learner(**SMALL)
+    lr.learn_many(stream.motor[:3000], stream.sensor[:3000])
+    v = lr.view()
+    assert v.version == lr.version >= 1 and v.partition is lr.view().partition
+    before = lr.inspect()
+    v.transition_counts[:] = -1
+    v.prototypes[:] = 0
+    after = lr.inspect()
+    for key in ("prototypes", "transition_matrix", "order", "embedding"):
+        np.testing.assert_array_equal(before[key], after[key])

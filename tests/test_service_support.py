@@ -155,7 +155,7 @@ def estimates_by_seq(msgs: list[tuple[str, bytes, str]]) -> dict[int, dict[str, 
 
 def offline_estimates(scenario: str, seed: int, steps: int, batch: int) -> Any:
     """The same stream learned in-process (same batching): the reference for live runs."""
-    from hsmc.learner import Learner
+    from hsmc import Learner
     from hsmc.sim.wall import WallWorld, preset
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
@@ -169,8 +169,7 @@ def offline_estimates(scenario: str, seed: int, steps: int, batch: int) -> Any:
 
 def offline_by_seq(scenario: str, seed: int, steps: int, batch: int) -> dict[int, dict[str, Any]]:
     """Like ``estimates_by_seq`` for the in-process run of the same stream and batching."""
-    from hsmc import wire
-    from hsmc.learner import Learner
+    from hsmc import Learner, wire
     from hsmc.sim.wall import WallWorld, preset
     from hsmc.types import SampleBatch
 

@@ -11,17 +11,20 @@ however the samples were batched.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
+from .. import persist
 from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
 from .estimate import Estimate, assemble, concat, empty
 from .prototypes import Prototypes
 from .recluster import Partition, recluster
+from .spectral import Embedding
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
 from .validate import check_batch
 from .window import TransitionWindow
@@ -318,10 +321,166 @@ class Learner:
             out.append(np.array([(lifted == i).sum() for i in ids], dtype=np.int64))
         return out
 
+    def view(self) -> inspection.ModelView:
+        """A read-only picture of the model so far (copies; the learner is not touched)."""
+        return inspection.ModelView(
+            version=self.version, levels=self.summary()["levels"],
+            n_prototypes=self.config.n_prototypes,
+            prototypes=self.protos.centers.copy() if self.protos.ready else None,
+            transition_counts=self.counts.copy(), partition=self.partition,
+            level_ids=tuple(ids.copy() for ids in self.level_ids),
+        )
+
     def inspect(self) -> dict[str, Any]:
         """What a viewer shows (see :func:`hsmc.core.inspection.inspect`)."""
-        return inspection.inspect(self)
+        return inspection.inspect(self.view())
 
     @property
     def models(self) -> ContextModels | None:
         return self.partition.models if self.partition else None
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
+
+        Derivable state (the windowed count matrix) is rebuilt on load, not stored. A
+        pending re-clustering is stored as its inputs and re-submitted on load; the job is
+        deterministic, so the restored learner gives exactly the estimates of the original.
+        """
+        a: dict[str, Any] = {}
+        meta: dict[str, Any] = {
+            "format": FORMAT, "config": asdict(self.config), "dims": self.dims,
+            "n_samples": self.n_samples, "n_transitions": self.n_transitions,
+            "n_duplicates": self.n_duplicates, "last_state": self.last_state,
+            "version": self.version, "next_trigger": self.next_trigger,
+            "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
+            "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
+        }
+        if self.protos.ready:
+            for k, v in self.protos.state_dict().items():
+                a[f"protos.{k}"] = v
+        a["warm"] = np.vstack(self._warm) if self._warm else np.zeros((0, 0))
+        a["block_x"] = np.vstack(self._block_x) if self._block_x else np.zeros((0, 0))
+        a["block_s"] = (np.concatenate(self._block_s) if self._block_s
+                        else np.zeros(0, np.int64))
+        for k, v in self.window.state_dict().items():
+            a[f"window.{k}"] = v
+        a["alpha"] = self.alpha
+        if self.partition is None:
+            a["marginal"] = self.marginal
+        for i, t in enumerate(self.tables):
+            a[f"level{i}.ids"] = t.ids
+        if self.partition is not None:
+            p = self.partition
+            m = p.models
+            a.update({"part.trans": m.trans, "part.entry": m.entry, "part.weights": m.weights,
+                      "part.labels": p.labels})
+            for i, g in enumerate(p.level_maps):
+                a[f"part.map{i}"] = g
+            if p.embedding is not None:
+                e = p.embedding
+                a.update({"part.emb.values": e.values, "part.emb.vectors": e.vectors,
+                          "part.emb.nodes": e.nodes})
+                meta["emb_n_nodes"] = e.n_nodes
+            if p.node_labels is not None:
+                a["part.node_labels"] = p.node_labels
+            meta["partition"] = {"switch": m.switch, "info": p.info,
+                                 "n_maps": len(p.level_maps)}
+        if self.pending is not None:
+            pend = self.pending
+            a["pending.states"], a["pending.labels"] = pend["states"], pend["labels"]
+            meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
+                               "k_hint": pend["k_hint"]}
+        a = {k: np.array(v, copy=True) for k, v in a.items()}
+        a["meta"] = copy.deepcopy(meta)
+        return a
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Become the learner ``state`` (from :meth:`state_dict`) describes; its config must
+        be this learner's (:meth:`from_state` takes it from the state). A pending
+        re-clustering is re-submitted to this learner's executor."""
+        meta = state["meta"]
+        cfg = _config_of(meta)
+        if cfg != self.config:
+            raise ValueError("the state was saved with another config (use Learner.from_state)")
+        a = state
+        n = cfg.n_prototypes
+        self.dims = tuple(meta["dims"]) if meta["dims"] else None
+        for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
+                    "next_trigger", "p_dup", "interval"):
+            setattr(self, key, meta[key])
+        self._events = copy.deepcopy(meta["events"])
+        self.protos = Prototypes(n, seed=cfg.seed)
+        if "protos.centers" in a:
+            self.protos.load_state({k: a[f"protos.{k}"] for k in ("centers", "counts", "stat")})
+        self._warm = [np.array(a["warm"])] if a["warm"].size else []
+        self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
+        self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
+        self.window = TransitionWindow(cfg.window + 1)
+        self.window.load_state({k: a[f"window.{k}"] for k in ("states", "labels", "total")})
+        seq = self.window.ordered()[0]
+        self.counts = np.zeros((n, n))
+        if len(seq) > 1:
+            np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
+        self.alpha = a["alpha"].astype(float)
+        self.marginal = a["marginal"].astype(float) if "marginal" in a else np.zeros((n, n))
+        self.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)
+                       for i, nxt in enumerate(meta["next_ids"])]
+        self.partition = None
+        pm = meta["partition"]
+        if pm is not None:
+            models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
+                                   pm["switch"])
+            emb = None
+            if "part.emb.values" in a:
+                emb = Embedding(a["part.emb.values"], a["part.emb.vectors"],
+                                a["part.emb.nodes"], meta["emb_n_nodes"])
+            maps = [a[f"part.map{i}"].astype(np.int64) for i in range(pm["n_maps"])]
+            self.partition = Partition(models, a["part.labels"].astype(np.int64), maps, emb,
+                                       a.get("part.node_labels"), copy.deepcopy(pm["info"]))
+        self.pending = None
+        pend = meta["pending"]
+        if pend is not None:
+            states = a["pending.states"].astype(np.int64)
+            prev = self.partition.models if self.partition is not None else None
+            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev)
+            self.pending = {**pend, "future": future, "states": states,
+                            "labels": a["pending.labels"].astype(np.int64)}
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any], executor=None) -> Learner:
+        """A learner in the state ``state`` (from :meth:`state_dict`), with its config."""
+        lr = cls(_config_of(state["meta"]), executor=executor)
+        lr.load_state(state)
+        return lr
+
+    def snapshot(self) -> bytes:
+        """The whole state as ``.npz`` bytes (no pickle; see :mod:`hsmc.persist`)."""
+        return persist.dumps(self.state_dict())
+
+    @classmethod
+    def from_snapshot(cls, data: bytes, executor=None) -> Learner:
+        """A learner from :meth:`snapshot` bytes; ValueError if they are not a snapshot."""
+        return cls.from_state(persist.loads(data), executor)
+
+    def save(self, path) -> None:
+        """Write the snapshot to ``path``, atomically (temp file, fsync, rename)."""
+        persist.save(path, self.state_dict())
+
+    @classmethod
+    def load(cls, path, executor=None) -> Learner:
+        """A learner from a snapshot file; ValueError naming the path if unreadable."""
+        return persist.load(path, lambda state: cls.from_state(state, executor))
+
+
+FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it
+
+
+def _config_of(meta: dict[str, Any]) -> LearnerConfig:
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        raise ValueError(f"not an hsmc snapshot (format {got!r})")
+    try:
+        return LearnerConfig(**meta["config"])
+    except TypeError as exc:
+        raise ValueError(f"snapshot config: {exc}") from None

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..learner import Learner, LearnerConfig
+from ..core.config import LearnerConfig
+from ..core.learner import Learner
 from ..sim.wall import PRESETS, WallWorld, preset
 from .baseline import paper_labels, paper_states
 from .metrics import (

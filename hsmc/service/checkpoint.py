@@ -1,8 +1,8 @@
 """Checkpoints of a learner service: a directory with one learner snapshot per agent (the
 library's safe ``Learner.save`` format) and ``service.json`` with each agent's stream state
-(last seq, dimensions, counters). Every file is written to a temporary name and atomically
-renamed, and ``service.json`` -- the index -- is replaced last, so a crash mid-write leaves the
-previous checkpoint intact.
+(last seq, dimensions, counters). Every file is replaced atomically (``hsmc.persist``), and
+``service.json`` -- the index -- last, so a crash mid-write leaves the previous checkpoint
+intact.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ import os
 import re
 from pathlib import Path
 from typing import Any
+
+from ..persist import write_atomic
 
 __all__ = ["save_checkpoint", "load_checkpoint"]
 
@@ -29,13 +31,9 @@ def save_checkpoint(directory: str | os.PathLike[str], processors: dict[str, Any
     index: dict[str, Any] = {"version": 1, "agents": {}}
     for agent, proc in processors.items():
         name = f"{_safe(agent)}.npz"
-        tmp = d / f".{_safe(agent)}.tmp.npz"
-        proc.learner.save(str(tmp))
-        os.replace(tmp, d / name)
+        proc.learner.save(d / name)
         index["agents"][agent] = {"learner": name, **proc.stream_state()}
-    tmp_index = d / f".{INDEX}.tmp"
-    tmp_index.write_text(json.dumps(index, indent=1))
-    os.replace(tmp_index, d / INDEX)
+    write_atomic(d / INDEX, json.dumps(index, indent=1).encode())
     return d / INDEX
 
 

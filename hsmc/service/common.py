@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.learner import Learner
+
 __all__ = [
     "add_learner_args",
     "learner_config",
@@ -117,24 +119,12 @@ class LearnerPool:
             self.executor = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
             self.executor.submit(_warm).result(timeout=120)  # start it before any sample
 
-    def new(self, agent: str = "") -> Any:
-        from ..learner import Learner
-
-        if self.executor is None:
-            return Learner(self.config)
+    def new(self, agent: str = "") -> Learner:
         return Learner(self.config, executor=self.executor)
 
-    def load(self, path: str) -> Any:
-        from ..learner import Learner
-
-        if self.executor is None:
-            return Learner.load(path)
-        try:  # a pending re-clustering is re-submitted on load: give it our executor
-            return Learner.load(path, executor=self.executor)
-        except TypeError:
-            learner = Learner.load(path)
-            learner.executor = self.executor
-            return learner
+    def load(self, path: str) -> Learner:
+        # a pending re-clustering is re-submitted on load: it runs on our executor
+        return Learner.load(path, executor=self.executor)
 
     def close(self) -> None:
         if self.executor is not None:
