@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-from sklearn.metrics import adjusted_rand_score
 from test_service_support import (
     ZFLAGS,
     collect,
@@ -22,6 +21,8 @@ from test_service_support import (
     wait_port,
     zsession,
 )
+
+from hsmc.evaluation.metrics import adjusted_rand  # noqa: E402
 
 zenoh = pytest.importorskip("zenoh")
 
@@ -69,7 +70,7 @@ def test_sim_and_learn_processes() -> None:
     np.testing.assert_array_equal(live_ctx, ref_ctx)
     np.testing.assert_array_equal([est[i]["state"] for i in range(steps)], ref_states)
     h = steps // 2
-    aris = [adjusted_rand_score(c.config[h:], live_ctx[h:, lv]) for lv in range(ref_ctx.shape[1])]
+    aris = [adjusted_rand(c.config[h:], live_ctx[h:, lv]) for lv in range(ref_ctx.shape[1])]
     assert aris[-1] >= SHORT_RUN_ARI, aris
 
 

@@ -22,6 +22,7 @@ from .metrics import (
     reference_bits,
     switch_latency,
 )
+from .truth import distance_bins
 
 __all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
 
@@ -71,8 +72,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     half = spec.steps // 2
     h = slice(half, None)
     continuous = world_cfg.continuous
-    truth = np.digitize(chunk.d, np.linspace(*world_cfg.distance_range, 11)[1:-1]) \
-        if continuous else chunk.config
+    truth = distance_bins(chunk.d, world_cfg.distance_range) if continuous else chunk.config
     w0 = int(np.argmax(states >= 0))  # reference models learn from the same samples
     sw, tw = states[w0:], truth[w0:]
     marginal, oracle = reference_bits(sw, tw, cfg.n_prototypes, half - w0)

@@ -47,12 +47,11 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
     """Per agent: samples scored and ARI per level. The truth is the configuration index,
     or for the continuous world the wall distance in 10 equal bins (as ``hsmc eval``).
     Raises :class:`McapFileError` on a damaged file, ``ValueError`` on undecodable data."""
-    from sklearn.metrics import adjusted_rand_score
-
     from hsmc import wire
+    from hsmc.evaluation.metrics import adjusted_rand
+    from hsmc.evaluation.truth import distance_bins
 
-    lo, hi = _distance_range(path)
-    bins = np.linspace(lo, hi, 11)[1:-1]
+    distance_range = _distance_range(path)
     truth: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     ests: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     bad = 0
@@ -65,7 +64,7 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
                 tb = wire.decode_truth(payload, enc)
                 cfg = np.asarray(tb.config)
                 if np.all(cfg < 0):  # continuous world: bins of d, as hsmc eval does
-                    cfg = np.digitize(np.asarray(tb.d), bins)
+                    cfg = distance_bins(tb.d, distance_range)
                 truth[ak[0]].append((np.asarray(tb.seq), cfg))
             else:
                 e = wire.decode_estimates(payload, enc)
@@ -100,7 +99,7 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
         if len(cfg) == 0 or np.all(cfg < 0):
             aris = [None] * levels
         else:
-            aris = [round(float(adjusted_rand_score(cfg, ectx[:, lv])), 4) for lv in range(levels)]
+            aris = [round(adjusted_rand(cfg, ectx[:, lv]), 4) for lv in range(levels)]
         out["agents"][agent] = {"samples": int(len(eseq)), "ari": aris}
     return out
 

@@ -64,7 +64,7 @@ class ScoreSink(NullSink):
 
     def ari(self) -> list[float]:
         """Adjusted Rand index per level over the second half of the run (where estimated)."""
-        from sklearn.metrics import adjusted_rand_score
+        from ..evaluation.metrics import adjusted_rand
 
         if not self.seq:
             return []
@@ -79,7 +79,7 @@ class ScoreSink(NullSink):
                 out.append(float("nan"))
                 continue
             truth = np.array([self.truth[s] for s in seq[m].tolist()])
-            out.append(float(adjusted_rand_score(truth, ctx[m, level])))
+            out.append(adjusted_rand(truth, ctx[m, level]))
         return out
 
 
