@@ -37,7 +37,7 @@ def record(
 ) -> int:
     """Record ``keys`` from an open zenoh session into ``output``; returns messages written.
     Stops at ``max_duration`` seconds, ``max_messages`` messages, or when ``stop`` is set."""
-    from hsmc.sinks.mcap_sink import McapWriter, hsmc_version
+    from hsmc.mcap.writer import McapWriter, hsmc_version
 
     stop = stop or threading.Event()
     writer = McapWriter(output)

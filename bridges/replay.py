@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any
 
-from hsmc.recording.source import (
+from hsmc.mcap.reader import (
     McapFileError,
     channel_encoding,
     channel_key,

@@ -22,8 +22,8 @@ COMMANDS: dict[str, str] = {
     "demo": "hsmc.service.demo_cmd",
     "record": "bridges.record",
     "replay": "bridges.replay",
-    "score": "hsmc.recording.score_cmd",
-    "mcap": "hsmc.recording.mcap_cmd",
+    "score": "hsmc.mcap.score",
+    "mcap": "hsmc.mcap.info",
 }
 
 

@@ -10,7 +10,7 @@ import os
 import sys
 
 from hsmc.sim.wall import PRESETS
-from hsmc.recording.synth import write_sim_recording
+from hsmc.mcap.synth import write_sim_recording
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

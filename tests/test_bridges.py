@@ -20,7 +20,7 @@ ZARGS = ["-m", "peer", "--no-multicast-scouting"]
 
 
 def messages(path: Path) -> list[tuple[str, bytes, str]]:
-    from hsmc.recording.source import iter_mcap
+    from hsmc.mcap.reader import iter_mcap
 
     return [(k, p, e) for k, p, e, _ in iter_mcap(str(path))]
 
@@ -92,7 +92,7 @@ def test_record_stops_after_max_duration_with_a_valid_file(tmp_path: Path) -> No
     )
     assert res.returncode == 0, res.stderr
     assert "recorded 0 messages" in res.stderr
-    from hsmc.recording.mcap_cmd import info
+    from hsmc.mcap.info import info
 
     d = info(str(out))
     assert d["messages"] == 0 and d["metadata"]["hsmc.record"]["keys"] == '["hsmc/nobody/**"]'

@@ -32,7 +32,7 @@ def learn_cmd_available() -> bool:
 
 
 def messages(path: Path) -> list[tuple[str, bytes, str]]:
-    from hsmc.recording.source import iter_mcap
+    from hsmc.mcap.reader import iter_mcap
 
     return [(k, p, e) for k, p, e, _ in iter_mcap(str(path))]
 
@@ -46,7 +46,7 @@ def assert_clean_error(res: subprocess.CompletedProcess[str], name: str) -> None
 
 # -- MCAP sink / source ------------------------------------------------------------------
 def test_fixtures_hold_samples_and_truth_of_three_presets() -> None:
-    from hsmc.recording.mcap_cmd import info
+    from hsmc.mcap.info import info
 
     for name in ("translate5", "translate-rotate-3x2", "translate-continuous"):
         d = info(str(FIXTURES / f"{name}.mcap"))
@@ -98,7 +98,7 @@ def test_mcap_sink_channels_schemas_metadata_events(tmp_path: Path) -> None:
 
 
 def test_recover_truncated_file_keeps_complete_chunks(tmp_path: Path) -> None:
-    from hsmc.recording.synth import write_sim_recording
+    from hsmc.mcap.synth import write_sim_recording
 
     src = tmp_path / "full.mcap"
     write_sim_recording(str(src), "translate5", steps=60_000, batch=100)
@@ -198,7 +198,7 @@ def test_rerun_mcap_convert_decodes_fields(learned: dict[str, Path], tmp_path: P
 # -- SIGKILL mid-run ----------------------------------------------------------------------
 @pytest.mark.skipif(not learn_cmd_available(), reason="hsmc learn not available")
 def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
-    from hsmc.recording.synth import write_sim_recording
+    from hsmc.mcap.synth import write_sim_recording
 
     src = tmp_path / "long.mcap"
     write_sim_recording(str(src), "translate5", steps=100_000, batch=100)
@@ -223,7 +223,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     res = hsmc("mcap", "recover", str(out), str(rec))
     assert res.returncode == 0, res.stderr
     from hsmc import wire
-    from hsmc.recording.source import iter_mcap
+    from hsmc.mcap.reader import iter_mcap
 
     seqs, last_log = [], 0
     for key, payload, enc, log_ns in iter_mcap(str(rec)):

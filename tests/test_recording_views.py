@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hsmc.recording.rerun_views import AgentBuffer, context_colors
+from hsmc.sinks.rerun_views import AgentBuffer, context_colors
 from hsmc.types import SampleBatch, TruthBatch
 
 

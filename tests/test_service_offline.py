@@ -19,7 +19,7 @@ from test_service_support import (
 
 pytest.importorskip("zenoh")
 pytest.importorskip("hsmc.sinks.mcap_sink")
-from hsmc.recording.source import iter_mcap  # noqa: E402
+from hsmc.mcap.reader import iter_mcap  # noqa: E402
 
 
 def _estimates(path: str) -> list[tuple[str, bytes, str]]:

@@ -102,7 +102,7 @@ def run_offline(
     """Feed an MCAP recording through the processing step: samples learned in log-time
     order, truth forwarded to the sinks, everything else ignored."""
     from .. import wire
-    from ..recording.source import iter_mcap
+    from ..mcap.reader import iter_mcap
     from .processor import AgentProcessor
 
     pattern = _agents_pattern(args)

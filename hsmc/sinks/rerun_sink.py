@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..recording.rerun_views import AgentBuffer, Column, context_colors
+from .rerun_views import AgentBuffer, Column, context_colors
 
 if TYPE_CHECKING:
     from ..core.learner import Estimate, Learner

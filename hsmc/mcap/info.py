@@ -12,7 +12,7 @@ import json
 import sys
 from typing import Any
 
-from .source import McapFileError, channel_encoding, channel_key, is_derived, open_summary
+from .reader import McapFileError, channel_encoding, channel_key, is_derived, open_summary
 
 __all__ = ["register", "run", "info", "recover"]
 

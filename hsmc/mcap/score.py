@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .source import McapFileError, iter_mcap
+from .reader import McapFileError, iter_mcap
 
 __all__ = ["register", "run", "score"]
 
@@ -33,7 +33,7 @@ def _distance_range(path: str) -> tuple[float, float]:
     simulator's default."""
     from hsmc.sim.wall import WorldConfig
 
-    from .mcap_cmd import info
+    from .info import info
 
     try:
         world = json.loads(info(path)["metadata"].get("hsmc.run", {}).get("world", "{}"))

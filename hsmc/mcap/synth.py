@@ -25,8 +25,8 @@ def write_sim_recording(
 ) -> int:
     """Simulate ``steps`` steps of ``scenario`` and record them; returns messages written.
     ``encoding`` is ``protobuf`` or ``json``; ``overrides`` go to the world preset."""
+    from hsmc.mcap.writer import McapWriter, hsmc_version
     from hsmc.sim.wall import WallWorld, preset
-    from hsmc.sinks.mcap_sink import McapWriter, hsmc_version
     from hsmc.types import SampleBatch, TruthBatch
     from hsmc.wire import (
         JSON_ENCODING,
@@ -56,7 +56,7 @@ def write_sim_recording(
                 "batch": batch,
                 "agent": agent,
                 "world": {k: v for k, v in vars(cfg).items()},
-                "source": "hsmc.recording.synth",
+                "source": "hsmc.mcap.synth",
             },
         )
         done = 0
