@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 import threading
 import time
 from typing import Any
 
-from . import add_zenoh_args, zenoh_config
+from hsmc.service.zconfig import add_zenoh_args, make_config
+
+from . import run_in_session
 
 __all__ = ["register", "run", "record"]
 
@@ -37,7 +38,9 @@ def record(
 ) -> int:
     """Record ``keys`` from an open zenoh session into ``output``; returns messages written.
     Stops at ``max_duration`` seconds, ``max_messages`` messages, or when ``stop`` is set."""
-    from hsmc.mcap.writer import McapWriter, hsmc_version
+    from hsmc import __version__
+    from hsmc.mcap.channels import RECORD_METADATA
+    from hsmc.mcap.writer import McapWriter
 
     stop = stop or threading.Event()
     writer = McapWriter(output)
@@ -45,7 +48,7 @@ def record(
     n = 0
     try:
         writer.add_metadata(
-            "hsmc.record", {"hsmc_version": hsmc_version(), "keys": keys, **(metadata or {})}
+            RECORD_METADATA, {"hsmc_version": __version__, "keys": keys, **(metadata or {})}
         )
         subs = [session.declare_subscriber(k) for k in keys]
         log.info("recording %s -> %s", ", ".join(keys), output)
@@ -83,34 +86,17 @@ def run(args: argparse.Namespace) -> int:
     import zenoh
 
     try:
-        conf = zenoh_config(args)
+        conf = make_config(args)
     except (ValueError, OSError, zenoh.ZError) as exc:
         print(f"hsmc record: bad zenoh configuration: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        session = zenoh.open(conf)
-    except zenoh.ZError as exc:
-        print(f"hsmc record: cannot open zenoh session: {exc}", file=sys.stderr)
-        return 1
-    try:
-        n = record(
-            session,
-            args.key or ["hsmc/**"],
-            args.output,
-            max_duration=args.max_duration,
-            max_messages=args.max_messages,
-            stop=stop,
-        )
-    except OSError as exc:
-        print(f"hsmc record: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        session.close()
-    print(f"recorded {n} messages into {args.output}", file=sys.stderr)
-    return 0
+
+    def work(session: Any, stop: threading.Event) -> str:
+        n = record(session, args.key or ["hsmc/**"], args.output,
+                   max_duration=args.max_duration, max_messages=args.max_messages, stop=stop)
+        return f"recorded {n} messages into {args.output}"
+
+    return run_in_session("record", conf, work, (OSError,))
 
 
 def register(subparsers: Any) -> None:

@@ -9,22 +9,16 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 import threading
 import time
 from typing import Any
 
-from hsmc.mcap.reader import (
-    McapFileError,
-    channel_encoding,
-    channel_key,
-    is_derived,
-    iter_mcap,
-    open_summary,
-)
+from hsmc.mcap.channels import channel_encoding, channel_key, is_derived
+from hsmc.mcap.reader import McapFileError, iter_mcap, open_summary
+from hsmc.service.zconfig import add_zenoh_args, make_config
 
-from . import add_zenoh_args, zenoh_config
+from . import run_in_session
 
 __all__ = ["register", "run", "replay", "parse_remap"]
 
@@ -151,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         remap = parse_remap(args.remap or [])
         open_summary(args.file)[0].close()  # fail before touching the network
-        conf = zenoh_config(args)
+        conf = make_config(args)
     except McapFileError as exc:
         print(f"hsmc replay: {exc}", file=sys.stderr)
         return 1
@@ -161,27 +155,16 @@ def run(args: argparse.Namespace) -> int:
     if args.rate is not None and args.rate <= 0:
         print("hsmc replay: --rate must be > 0", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        session = zenoh.open(conf)
-    except zenoh.ZError as exc:
-        print(f"hsmc replay: cannot open zenoh session: {exc}", file=sys.stderr)
-        return 1
-    try:
+
+    def work(session: Any, stop: threading.Event) -> str:
         n = replay(
             session, args.file, rate=None if args.max_rate else (args.rate or 1.0),
             loop=args.loop, start_offset=args.start_offset, topics=args.topics, remap=remap,
             wait=args.wait, stop=stop, progress=not args.quiet,
         )
-    except McapFileError as exc:
-        print(f"hsmc replay: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        session.close()
-    print(f"replayed {n} messages from {args.file}", file=sys.stderr)
-    return 0
+        return f"replayed {n} messages from {args.file}"
+
+    return run_in_session("replay", conf, work, (McapFileError,))
 
 
 def register(subparsers: Any) -> None:

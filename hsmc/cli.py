@@ -37,13 +37,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         if only is not None and name != only:
             sub.add_parser(name, help=f"(see hsmc {name} --help)", add_help=False)
             continue
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name and (exc.name == module or module.startswith(exc.name + ".")):
-                continue  # command not built yet
-            raise
-        mod.register(sub)
+        importlib.import_module(module).register(sub)
     return parser
 
 

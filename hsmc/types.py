@@ -10,29 +10,32 @@ import numpy as np
 __all__ = ["SampleBatch", "TruthBatch"]
 
 
+class _Steps:
+    """n steps of one agent, as columns; ``seq`` (n,) int64 numbers the steps."""
+
+    seq: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.seq)
+
+
 @dataclass(frozen=True)
-class SampleBatch:
-    """n sensorimotor samples of one agent: seq (n,) int64, t (n,) float64 seconds,
-    motor (n, dm) and sensor (n, ds) float64."""
+class SampleBatch(_Steps):
+    """n sensorimotor samples: seq, t (n,) float64 seconds, motor (n, dm) and sensor
+    (n, ds) float64."""
 
     seq: np.ndarray
     t: np.ndarray
     motor: np.ndarray
     sensor: np.ndarray
 
-    def __len__(self) -> int:
-        return len(self.seq)
-
 
 @dataclass(frozen=True)
-class TruthBatch:
-    """The simulator's ground truth for n steps: configuration index (-1 if continuous),
-    wall distance d and wall normal angle phi."""
+class TruthBatch(_Steps):
+    """The simulator's ground truth for n steps: seq, configuration index (-1 if
+    continuous), wall distance d and wall normal angle phi."""
 
     seq: np.ndarray
     config: np.ndarray
     d: np.ndarray
     phi: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.seq)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import persist
+from ..events import NEW_CONTEXT, RECLUSTER, RETIRED_CONTEXT
 from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
@@ -273,16 +274,16 @@ class Learner:
         level_ids = self.level_ids
         self.version += 1
         self._events.append({
-            "kind": "recluster", "sample": self.n_samples, "transition": self.n_transitions,
+            "kind": RECLUSTER, "sample": self.n_samples, "transition": self.n_transitions,
             "version": self.version, "contexts": [len(i) for i in level_ids],
             "switch_rate": part.info.get("switch"),
         })
         for lv, new_ids, ret in events:
             for i in new_ids:
-                self._events.append({"kind": "new_context", "level": lv, "id": int(i),
+                self._events.append({"kind": NEW_CONTEXT, "level": lv, "id": int(i),
                                      "sample": self.n_samples, "version": self.version})
             for i in ret:
-                self._events.append({"kind": "retired_context", "level": lv, "id": int(i),
+                self._events.append({"kind": RETIRED_CONTEXT, "level": lv, "id": int(i),
                                      "sample": self.n_samples, "version": self.version})
         return self.version > 1 and not events[0][1] and not events[0][2]
 

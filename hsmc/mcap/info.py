@@ -12,7 +12,8 @@ import json
 import sys
 from typing import Any
 
-from .reader import McapFileError, channel_encoding, channel_key, is_derived, open_summary
+from .channels import channel_encoding, channel_key, is_derived
+from .reader import McapFileError, open_summary
 
 __all__ = ["register", "run", "info", "recover"]
 

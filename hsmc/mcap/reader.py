@@ -11,39 +11,13 @@ import os
 from collections.abc import Iterable, Iterator
 from typing import Any
 
-__all__ = [
-    "iter_mcap",
-    "is_derived",
-    "channel_key",
-    "channel_encoding",
-    "open_summary",
-    "McapFileError",
-]
+from .channels import channel_encoding, channel_key, is_derived
+
+__all__ = ["iter_mcap", "open_summary", "McapFileError"]
 
 
 class McapFileError(ValueError):
     """A missing, corrupt or truncated MCAP file (the message is one line)."""
-
-
-_JSON = "application/json"
-
-
-def channel_key(channel: Any) -> str:
-    """The zenoh key of an MCAP channel: its metadata, else the topic without the slash."""
-    return channel.metadata.get("zenoh_key") or channel.topic.lstrip("/")
-
-
-def channel_encoding(channel: Any, schema: Any | None = None) -> str:
-    """The zenoh encoding of an MCAP channel: its metadata, else derived from the MCAP
-    message encoding (and schema name for protobuf)."""
-    enc = channel.metadata.get("zenoh_encoding")
-    if enc:
-        return enc
-    if channel.message_encoding == "json":
-        return _JSON
-    if channel.message_encoding == "protobuf":
-        return "application/protobuf" + (f";{schema.name}" if schema is not None else "")
-    return channel.message_encoding or "application/octet-stream"
 
 
 def _fail(path: str, exc: BaseException | str) -> McapFileError:
@@ -71,11 +45,6 @@ def open_summary(path: str) -> tuple[Any, Any]:
         f.close()
         raise _fail(path, "no summary section")
     return f, reader
-
-
-def is_derived(channel: Any) -> bool:
-    """A channel written for viewers only (e.g. the ``foxglove.Log`` view of the events)."""
-    return channel.metadata.get("hsmc_derived") == "true"
 
 
 def iter_mcap(

@@ -16,16 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from ..wire import keys
+from .channels import RUN_METADATA
 from .reader import McapFileError, iter_mcap
 
 __all__ = ["register", "run", "score"]
-
-
-def _split(key: str) -> tuple[str, str] | None:
-    parts = key.split("/")
-    if len(parts) < 3 or parts[0] != "hsmc":
-        return None
-    return "/".join(parts[1:-1]), parts[-1]
 
 
 def _distance_range(path: str) -> tuple[float, float]:
@@ -36,7 +31,7 @@ def _distance_range(path: str) -> tuple[float, float]:
     from .info import info
 
     try:
-        world = json.loads(info(path)["metadata"].get("hsmc.run", {}).get("world", "{}"))
+        world = json.loads(info(path)["metadata"].get(RUN_METADATA, {}).get("world", "{}"))
         lo, hi = world["distance_range"]
         return float(lo), float(hi)
     except (KeyError, TypeError, ValueError):
@@ -56,11 +51,11 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
     ests: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     bad = 0
     for key, payload, enc, _t in iter_mcap(path):
-        ak = _split(key)
-        if ak is None or ak[1] not in ("truth", "estimates"):
+        ak = keys.split(key)
+        if ak is None or ak[1] not in (keys.TRUTH, keys.ESTIMATES):
             continue
         try:
-            if ak[1] == "truth":
+            if ak[1] == keys.TRUTH:
                 tb = wire.decode_truth(payload, enc)
                 cfg = np.asarray(tb.config)
                 if np.all(cfg < 0):  # continuous world: bins of d, as hsmc eval does

@@ -25,7 +25,9 @@ def write_sim_recording(
 ) -> int:
     """Simulate ``steps`` steps of ``scenario`` and record them; returns messages written.
     ``encoding`` is ``protobuf`` or ``json``; ``overrides`` go to the world preset."""
-    from hsmc.mcap.writer import McapWriter, hsmc_version
+    from hsmc import __version__
+    from hsmc.mcap.channels import RUN_METADATA
+    from hsmc.mcap.writer import McapWriter
     from hsmc.sim.wall import WallWorld, preset
     from hsmc.types import SampleBatch, TruthBatch
     from hsmc.wire import (
@@ -34,6 +36,7 @@ def write_sim_recording(
         TRUTH_PROTOBUF,
         encode_samples,
         encode_truth,
+        keys,
     )
 
     if encoding == "protobuf":
@@ -47,9 +50,9 @@ def write_sim_recording(
     w = McapWriter(path, flush_every=None)
     try:
         w.add_metadata(
-            "hsmc.run",
+            RUN_METADATA,
             {
-                "hsmc_version": hsmc_version(),
+                "hsmc_version": __version__,
                 "scenario": scenario,
                 "seed": seed,
                 "steps": steps,
@@ -66,8 +69,8 @@ def write_sim_recording(
             log_ns = int(round(float(c.t[-1]) * 1e9))
             sb = SampleBatch(seq=c.seq, t=c.t, motor=c.motor, sensor=c.sensor)
             tb = TruthBatch(seq=c.seq, config=c.config, d=c.d, phi=c.phi)
-            w.write(f"hsmc/{agent}/samples", encode_samples(sb, s_enc), s_enc, log_ns)
-            w.write(f"hsmc/{agent}/truth", encode_truth(tb, t_enc), t_enc, log_ns)
+            w.write(keys.key(agent, keys.SAMPLES), encode_samples(sb, s_enc), s_enc, log_ns)
+            w.write(keys.key(agent, keys.TRUTH), encode_truth(tb, t_enc), t_enc, log_ns)
     finally:
         w.finish()
     return w.count

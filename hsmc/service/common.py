@@ -1,6 +1,5 @@
 """Pieces shared by ``hsmc learn`` and ``hsmc demo``: learner options, learner creation, and
-the optional rerun / MCAP sinks (imported lazily, so a missing recording module only
-disables the flag that needs it)."""
+the rerun / MCAP sinks a run asks for."""
 
 from __future__ import annotations
 
@@ -21,14 +20,9 @@ __all__ = [
     "learner_config",
     "LearnerPool",
     "build_sinks",
-    "SinkUnavailable",
 ]
 
 log = logging.getLogger(__name__)
-
-
-class SinkUnavailable(RuntimeError):
-    """A recording flag was given but its sink module is not available."""
 
 
 def add_learner_args(parser: argparse.ArgumentParser) -> None:
@@ -142,17 +136,11 @@ def build_sinks(
     sinks: list[Any] = []
     run_id = run_id or uuid.uuid4().hex[:12]
     if rrd or rerun_connect:
-        try:
-            from ..sinks.rerun_sink import RerunSink
-        except ModuleNotFoundError as exc:
-            raise SinkUnavailable(f"--rrd/--rerun-connect need rerun support ({exc})") from None
+        from ..sinks.rerun_sink import RerunSink  # imports rerun: only when asked for
+
         sinks.append(RerunSink(rrd, rerun_connect, app_id="hsmc", run_id=run_id))
     if mcap:
-        try:
-            from ..sinks.mcap_sink import McapSink
-        except ModuleNotFoundError as exc:
-            for s in sinks:
-                s.close()
-            raise SinkUnavailable(f"--mcap needs MCAP support ({exc})") from None
+        from ..sinks.mcap_sink import McapSink
+
         sinks.append(McapSink(mcap, metadata={"run_id": run_id, **(metadata or {})}))
     return sinks

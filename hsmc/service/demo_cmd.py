@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..sinks.base import NullSink
-from .common import LearnerPool, SinkUnavailable, add_learner_args, build_sinks, learner_config
+from .common import LearnerPool, add_learner_args, build_sinks, learner_config
 from .zconfig import StopFlag
 
 __all__ = ["register", "run", "ScoreSink"]
@@ -102,21 +102,17 @@ def _session(listen: str | None = None, connect: str | None = None) -> Any:
     return zenoh.open(conf)
 
 
-def _optional_sinks(args: argparse.Namespace, out: Path) -> tuple[list[Any], list[str]]:
-    sinks: list[Any] = []
-    notes: list[str] = []
+def _recording_sinks(args: argparse.Namespace, out: Path) -> tuple[list[Any], dict[str, Path]]:
+    """The rerun and MCAP sinks of the demo, and the files they write."""
+    files = {name: out / f"demo.{name}" for name, skip in (("rrd", args.no_rrd),
+                                                           ("mcap", args.no_mcap)) if not skip}
     meta = {"command": "demo", "scenario": args.scenario, "seed": str(args.seed)}
-    for flag, skip, kw in (
-        ("rrd", args.no_rrd, {"rrd": str(out / "demo.rrd"), "mcap": None}),
-        ("mcap", args.no_mcap, {"rrd": None, "mcap": str(out / "demo.mcap")}),
-    ):
-        if skip:
-            continue
-        try:
-            sinks += build_sinks(metadata=meta, run_id=f"demo-{args.seed}", **kw)
-        except SinkUnavailable as exc:
-            notes.append(f"{flag} not written: {exc}")
-    return sinks, notes
+    sinks = build_sinks(
+        str(files["rrd"]) if "rrd" in files else None,
+        str(files["mcap"]) if "mcap" in files else None,
+        metadata=meta, run_id=f"demo-{args.seed}",
+    )
+    return sinks, files
 
 
 def run(args: argparse.Namespace) -> int:
@@ -133,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    sinks, notes = _optional_sinks(args, out)
+    sinks, files = _recording_sinks(args, out)
     stop.install()  # again: rerun's native SIGINT handler replaces ours
     score = ScoreSink()
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
@@ -190,11 +186,11 @@ def run(args: argparse.Namespace) -> int:
         lsession.close()
         pool.close()
     elapsed = time.monotonic() - t0
-    _print_summary(args, report, score.ari(), elapsed, out, sinks, notes)
+    _print_summary(args, report, score.ari(), elapsed, files)
     return 0 if report["samples"] >= args.steps or stop.is_set() else 1
 
 
-def _print_summary(args, report, ari, elapsed, out, sinks, notes) -> None:  # noqa: ANN001
+def _print_summary(args, report, ari, elapsed, files) -> None:  # noqa: ANN001
     agent = report["agents"].get(args.agent, {})
     model = agent.get("model", {})
     stream = agent.get("stream", {})
@@ -209,9 +205,7 @@ def _print_summary(args, report, ari, elapsed, out, sinks, notes) -> None:  # no
         print(f"  level {lv.get('level')} contexts  {len(lv.get('contexts', {}))}{score}")
     print(f"  prototypes        {model.get('n_prototypes')}")
     print(f"  dropped/malformed {stream.get('dropped', 0)}/{stream.get('malformed', 0)}")
-    for note in notes:
-        print(f"  note: {note}")
-    if any(type(s).__name__ == "RerunSink" for s in sinks):
-        print(f"  open it:          rerun {out / 'demo.rrd'}")
-    if any(type(s).__name__ == "McapSink" for s in sinks):
-        print(f"  replay it:        hsmc learn --input {out / 'demo.mcap'}")
+    if "rrd" in files:
+        print(f"  open it:          rerun {files['rrd']}")
+    if "mcap" in files:
+        print(f"  replay it:        hsmc learn --input {files['mcap']}")

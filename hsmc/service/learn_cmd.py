@@ -10,7 +10,7 @@ import sys
 import time
 from typing import Any
 
-from .common import LearnerPool, SinkUnavailable, add_learner_args, build_sinks, learner_config
+from .common import LearnerPool, add_learner_args, build_sinks, learner_config
 from .zconfig import ConfigError, StopFlag, add_zenoh_args, open_session
 
 __all__ = ["register", "run", "run_offline"]
@@ -99,56 +99,34 @@ def _matches(pattern: str, agent: str) -> bool:
 def run_offline(
     args: argparse.Namespace, pool: LearnerPool, sinks: list[Any], stop: StopFlag | None = None
 ) -> dict[str, Any]:
-    """Feed an MCAP recording through the processing step: samples learned in log-time
-    order, truth forwarded to the sinks, everything else ignored."""
-    from .. import wire
+    """Feed an MCAP recording through the service's dispatch (:class:`Agents`), without
+    zenoh: samples learned in log-time order, truth forwarded to the sinks, everything
+    else ignored. Returns the service's report."""
     from ..mcap.reader import iter_mcap
-    from .processor import AgentProcessor
+    from ..wire import keys
+    from .processor import Agents
 
     pattern = _agents_pattern(args)
-    procs: dict[str, AgentProcessor] = {}
+    agents = Agents(pool.new, sinks)
     t0 = time.monotonic()
-    n = 0
     try:
         for key, payload, encoding, _t in iter_mcap(args.input):
             if stop is not None and stop.is_set():
-                log.warning("interrupted after %d samples", n)
+                log.warning("interrupted after %d samples", agents.n_samples)
                 break
-            parts = key.split("/")
-            if len(parts) < 3 or parts[0] != "hsmc" or parts[-1] not in ("samples", "truth"):
+            agent, channel = keys.split(key) or ("", "")
+            if channel not in (keys.SAMPLES, keys.TRUTH) or not _matches(pattern, agent):
                 continue
-            agent = "/".join(parts[1:-1])
-            if not _matches(pattern, agent):
+            if channel == keys.TRUTH:
+                agents.truth(agent, payload, encoding)
                 continue
-            if parts[-1] == "truth":
-                try:
-                    truth = wire.decode_truth(payload, encoding)
-                except ValueError as exc:
-                    log.warning("agent %s: bad truth message: %s", agent, exc)
-                    continue
-                for s in sinks:
-                    s.on_truth(agent, truth, payload, encoding)
-                continue
-            proc = procs.get(agent)
-            if proc is None:
-                proc = procs[agent] = AgentProcessor(agent, pool.new(agent), sinks)
-            res = proc.process(payload, encoding)
-            if res.batch is not None:
-                n += len(res.batch)
-            if args.max_samples is not None and n >= args.max_samples:
+            agents.get(agent).process(payload, encoding)
+            if args.max_samples is not None and agents.n_samples >= args.max_samples:
                 break
     finally:
         for s in sinks:
             s.close()
-    elapsed = max(time.monotonic() - t0, 1e-9)
-    return {
-        "samples": n,
-        "seconds": round(elapsed, 3),
-        "agents": {
-            a: {"stream": p.counters.as_dict(), "model": p.learner.summary()}
-            for a, p in procs.items()
-        },
-    }
+    return agents.report(time.monotonic() - t0)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -171,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
             args.rerun_connect,
             metadata={"command": "learn", "config": " ".join(args.learner_set)},
         )
-    except (SinkUnavailable, OSError, ValueError) as exc:
+    except (OSError, ValueError) as exc:
         print(f"hsmc learn: {exc}", file=sys.stderr)
         pool.close()
         return 2

@@ -20,8 +20,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from .. import wire
+from ..events import ERROR
 from .checkpoint import load_checkpoint, save_checkpoint
-from .processor import AgentProcessor
+from .processor import AgentProcessor, Agents
 from .zconfig import StopFlag
 
 __all__ = ["LearnerService", "agent_of"]
@@ -61,16 +62,15 @@ class LearnerService:
         name: str | None = None,
     ) -> None:
         self.session = session
-        self.learner_factory = learner_factory
         self.learner_loader = learner_loader
         self.pattern = pattern
-        self.sinks = list(sinks)
+        self.agents = Agents(learner_factory, sinks)
+        self.sinks = self.agents.sinks
         self.checkpoint = checkpoint
         self.queue_block = queue_block
         self.checkpoint_every = checkpoint_every
         self.record_truth = record_truth
         self.name = name or f"{socket.gethostname()}-{os.getpid()}"
-        self.processors: dict[str, AgentProcessor] = {}
         self.failed: set[str] = set()  # agents whose learner raised unexpectedly
         self._q: queue.Queue[tuple[str, str, bytes, str]] = queue.Queue(maxsize=queue_size)
         self._drops: dict[str, int] = {}
@@ -102,7 +102,7 @@ class LearnerService:
                 raise ValueError(f"cannot resume agent {agent!r} from {path}: {exc}") from None
             proc = AgentProcessor(agent, learner, self.sinks)
             proc.restore_stream_state(state)
-            self.processors[agent] = proc
+            self.agents.add(proc)
             log.info(
                 "resumed agent %s at %d samples (last seq %s)",
                 agent,
@@ -190,12 +190,12 @@ class LearnerService:
         while not est.matching_status and time.monotonic() < deadline:
             time.sleep(0.005)
 
+    @property
+    def processors(self) -> dict[str, AgentProcessor]:
+        return self.agents.processors
+
     def processor(self, agent: str) -> AgentProcessor:
-        proc = self.processors.get(agent)
-        if proc is None:
-            proc = AgentProcessor(agent, self.learner_factory(agent), self.sinks)
-            self.processors[agent] = proc
-            log.info("new agent %s", agent)
+        proc = self.agents.get(agent)
         if agent not in self._pubs:
             self._declare_agent(agent)
         return proc
@@ -216,14 +216,8 @@ class LearnerService:
         if kind == "truth":
             if encoding.startswith(OVERSIZE):
                 log.warning("agent %s: oversize truth message dropped", agent)
-                return 0
-            try:
-                truth = wire.decode_truth(payload, encoding)
-            except ValueError as exc:
-                log.warning("agent %s: bad truth message: %s", agent, exc)
-                return 0
-            for s in self.sinks:
-                s.on_truth(agent, truth, payload, encoding)
+            else:
+                self.agents.truth(agent, payload, encoding)
             return 0
         proc = self.processor(agent)
         if encoding.startswith(OVERSIZE):
@@ -239,7 +233,7 @@ class LearnerService:
         except Exception as exc:  # a bug, not bad input: isolate this agent, keep serving
             log.exception("agent %s: learner failed; its input is dropped from now on", agent)
             self.failed.add(agent)
-            self._publish_events(agent, [{"kind": "error", "agent": agent, "reason": repr(exc)}])
+            self._publish_events(agent, [{"kind": ERROR, "agent": agent, "reason": repr(exc)}])
             return 0
         if res.batch is not None:
             self._pubs[agent][0].put(res.payload, encoding=res.encoding)
@@ -282,7 +276,7 @@ class LearnerService:
 
     @property
     def n_samples(self) -> int:
-        return sum(p.counters.samples for p in self.processors.values())
+        return self.agents.n_samples
 
     def save(self) -> None:
         healthy = {a: p for a, p in self.processors.items() if a not in self.failed}
@@ -374,12 +368,4 @@ class LearnerService:
             self._entities.clear()
 
     def report(self) -> dict[str, Any]:
-        elapsed = max(time.monotonic() - self.started, 1e-9)
-        return {
-            "samples": self.n_samples,
-            "seconds": round(elapsed, 3),
-            "agents": {
-                a: {"stream": p.counters.as_dict(), "model": p.learner.summary()}
-                for a, p in self.processors.items()
-            },
-        }
+        return self.agents.report(time.monotonic() - self.started)

@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 
 from .. import wire
+from ..events import DROPPED, GAP, MALFORMED, RECLUSTER, REORDERED
 from ..types import SampleBatch
 
-__all__ = ["AgentProcessor", "Result", "Counters"]
+__all__ = ["AgentProcessor", "Agents", "Result", "Counters"]
 
 log = logging.getLogger(__name__)
 
@@ -93,13 +94,13 @@ class AgentProcessor:
         log.warning(
             "agent %s: dropped malformed message (%d bytes): %s", self.agent, nbytes, reason
         )
-        return self._event("malformed", reason=reason, bytes=nbytes, total=self.counters.malformed)
+        return self._event(MALFORMED, reason=reason, bytes=nbytes, total=self.counters.malformed)
 
     def report_dropped(self, n_messages: int) -> dict[str, Any]:
         """Count and report messages the service's queue had to drop."""
         self.counters.dropped += n_messages
         log.warning("agent %s: queue full, dropped %d message(s)", self.agent, n_messages)
-        return self._event("dropped", messages=n_messages, total=self.counters.dropped)
+        return self._event(DROPPED, messages=n_messages, total=self.counters.dropped)
 
     def _check_seq(self, seq: np.ndarray, events: list[dict[str, Any]]) -> None:
         prev = np.empty(len(seq), dtype=np.int64)
@@ -111,12 +112,12 @@ class AgentProcessor:
         gap_mask = jumps > 0
         if reordered:
             self.counters.reordered += reordered
-            events.append(self._event("reordered", samples=reordered, seq=int(seq[0])))
+            events.append(self._event(REORDERED, samples=reordered, seq=int(seq[0])))
         if gap_mask.any():
             self.counters.gaps += int(gap_mask.sum())
             missing = int(jumps[gap_mask].sum())
             self.counters.missing += missing
-            events.append(self._event("gap", missing=missing, seq=int(seq[gap_mask][0])))
+            events.append(self._event(GAP, missing=missing, seq=int(seq[gap_mask][0])))
         top = int(seq.max())
         self.last_seq = top if self.last_seq is None else max(self.last_seq, top)
 
@@ -159,17 +160,58 @@ class AgentProcessor:
             events.append(ev)
             for s in self.sinks:
                 s.on_event(self.agent, ev)
-                if ev.get("kind") == "recluster":
+                if ev.get("kind") == RECLUSTER:
                     s.on_recluster(self.agent, self.learner)
         return Result(batch, est, out, reply_enc, events)
 
 
-def make_processor_factory(
-    learner_factory: Callable[[str], Any], sinks: Sequence[Any]
-) -> Callable[[str], AgentProcessor]:
-    """A function creating the processor of a newly seen agent."""
+class Agents:
+    """The agents one learner process serves: a processor per agent, created with its
+    learner on the agent's first sample message, the sinks they share, and the report.
+    No zenoh: the live service and offline learning (``hsmc learn --input``) dispatch
+    through the same object."""
 
-    def factory(agent: str) -> AgentProcessor:
-        return AgentProcessor(agent, learner_factory(agent), sinks)
+    def __init__(self, learner_factory: Callable[[str], Any], sinks: Sequence[Any] = ()) -> None:
+        self.learner_factory = learner_factory
+        self.sinks = list(sinks)
+        self.processors: dict[str, AgentProcessor] = {}
 
-    return factory
+    def add(self, proc: AgentProcessor) -> None:
+        """An agent restored from a checkpoint."""
+        self.processors[proc.agent] = proc
+
+    def get(self, agent: str) -> AgentProcessor:
+        """The agent's processor, created (with a new learner) on first use."""
+        proc = self.processors.get(agent)
+        if proc is None:
+            proc = self.processors[agent] = AgentProcessor(
+                agent, self.learner_factory(agent), self.sinks
+            )
+            log.info("new agent %s", agent)
+        return proc
+
+    def truth(self, agent: str, payload: bytes, encoding: str) -> None:
+        """Ground truth: decoded and handed to the sinks (never learned)."""
+        try:
+            truth = wire.decode_truth(payload, encoding)
+        except ValueError as exc:
+            log.warning("agent %s: bad truth message: %s", agent, exc)
+            return
+        for s in self.sinks:
+            s.on_truth(agent, truth, payload, encoding)
+
+    @property
+    def n_samples(self) -> int:
+        return sum(p.counters.samples for p in self.processors.values())
+
+    def report(self, seconds: float) -> dict[str, Any]:
+        """The run's report: samples learned, seconds, and per agent its stream counters
+        and model summary."""
+        return {
+            "samples": self.n_samples,
+            "seconds": round(max(seconds, 1e-9), 3),
+            "agents": {
+                a: {"stream": p.counters.as_dict(), "model": p.learner.summary()}
+                for a, p in self.processors.items()
+            },
+        }

@@ -2,7 +2,7 @@
 
 Why MCAP: one self-describing file that Foxglove, the ``mcap`` readers and rerun's MCAP
 importer all decode, and that ``hsmc replay`` turns back into the exact zenoh traffic.
-The file conventions (channels, metadata, schemas, crash safety) are in :mod:`hsmc.mcap`.
+The file's layout (channels, metadata, schemas, crash safety) is :mod:`hsmc.mcap`'s.
 """
 
 from __future__ import annotations
@@ -12,7 +12,11 @@ import logging
 import time
 from typing import TYPE_CHECKING, Any
 
-from ..mcap.writer import _LEVELS, FOXGLOVE_LOG, McapWriter, foxglove_log_schema, hsmc_version
+from .. import __version__, events
+from ..mcap import foxglove
+from ..mcap.channels import RUN_METADATA
+from ..mcap.writer import McapWriter
+from ..wire import EVENT_PROTOBUF, encode_event, keys
 
 if TYPE_CHECKING:
     from ..core.learner import Estimate, Learner
@@ -33,44 +37,34 @@ class McapSink:
 
     def __init__(self, path: str, metadata: dict[str, Any] | None = None) -> None:
         self._w = McapWriter(path)
-        self._w.add_metadata("hsmc.run", {"hsmc_version": hsmc_version(), **(metadata or {})})
+        self._w.add_metadata(RUN_METADATA, {"hsmc_version": __version__, **(metadata or {})})
         self._closed = False
 
     def _now(self) -> int:
         return time.time_ns()
 
     def on_samples(self, agent: str, batch: SampleBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
-        self._w.write(f"hsmc/{agent}/samples", payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.SAMPLES), payload, encoding, self._now())
 
     def on_truth(self, agent: str, truth: TruthBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
-        self._w.write(f"hsmc/{agent}/truth", payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.TRUTH), payload, encoding, self._now())
 
     def on_estimates(  # noqa: D102
         self, agent: str, batch: SampleBatch, est: Estimate, payload: bytes, encoding: str
     ) -> None:
-        self._w.write(f"hsmc/{agent}/estimates", payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.ESTIMATES), payload, encoding, self._now())
 
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
-        try:
-            from ..wire import EVENT_PROTOBUF, encode_event
-
-            payload, enc = encode_event(event, EVENT_PROTOBUF), EVENT_PROTOBUF
-        except ImportError:
-            payload, enc = json.dumps(event, default=str).encode(), "application/json"
         now = self._now()
-        self._w.write(f"hsmc/{agent}/events", payload, enc, now)
-        try:
-            cls, fds = foxglove_log_schema()
-        except ImportError:
-            return
+        self._w.write(keys.key(agent, keys.EVENTS), encode_event(event, EVENT_PROTOBUF),
+                      EVENT_PROTOBUF, now)
         kind = str(event.get("kind", "event"))
-        warn = any(w in kind for w in ("drop", "malformed", "reject", "gap", "error"))
         text = kind + ": " + json.dumps({k: v for k, v in event.items() if k != "kind"},
                                         default=str)
-        msg = cls(level=_LEVELS["WARN" if warn else "INFO"], message=text, name=f"hsmc/{agent}")
-        msg.timestamp.FromNanoseconds(now)
-        self._w.write(f"hsmc/{agent}/log", msg.SerializeToString(), FOXGLOVE_LOG, now,
-                      schema=("foxglove.Log", fds), derived=True)
+        record = foxglove.log_message(text, events.level(event), f"hsmc/{agent}", now)
+        self._w.write(keys.key(agent, keys.LOG), record, foxglove.FOXGLOVE_LOG, now,
+                      schema=(foxglove.SCHEMA_NAME, foxglove.foxglove_log_schema()[1]),
+                      derived=True)
 
     def on_recluster(self, agent: str, learner: Learner) -> None:  # noqa: D102
         self._w.flush()

@@ -18,7 +18,8 @@ Why decimation: rerun's cost is per logged row (about 1 us per row and column wi
 ``send_columns``), while the learner spends a few us per sample. So per-sample series keep
 one sample in ``every`` (seq % every == 0, independent of batching), the sample trail and the
 world are redrawn every ``frame_every`` steps, and everything is buffered and sent in column
-batches at most once per ``flush_seconds``. ``docs/recording.md`` has the measured overhead.
+batches at most once per ``flush_seconds``. The README (recording and inspection) has the
+measured overhead; ``benchmarks/rerun_overhead.py`` measures it.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import events
 from .rerun_views import AgentBuffer, Column, context_colors
 
 if TYPE_CHECKING:
@@ -184,10 +186,9 @@ class RerunSink:
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
         a = self._agent(agent)
         kind = str(event.get("kind", "event"))
-        warn = any(w in kind for w in ("drop", "malformed", "reject", "gap", "error"))
         text = f"{kind}: " + ", ".join(f"{k}={v}" for k, v in event.items() if k != "kind")
         self._set_time(a)
-        self.rec.log(f"events/{agent}", self._rr.TextLog(text, level="WARN" if warn else "INFO"))
+        self.rec.log(f"events/{agent}", self._rr.TextLog(text, level=events.level(event)))
 
     def on_recluster(self, agent: str, learner: Learner) -> None:  # noqa: D102
         rr = self._rr

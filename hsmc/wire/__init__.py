@@ -15,6 +15,16 @@ import numpy as np
 
 from ..types import SampleBatch, TruthBatch
 from . import json_codec
+from .encodings import (
+    ESTIMATES_PROTOBUF,
+    EVENT_PROTOBUF,
+    JSON_ENCODING,
+    PROTOBUF_ENCODING,
+    SAMPLES_PROTOBUF,
+    TRUTH_PROTOBUF,
+    codec_of,
+    reply_encoding,
+)
 from .proto import decode_fields, encode_fields, file_descriptor_set, message_class
 
 __all__ = [
@@ -41,47 +51,17 @@ __all__ = [
     "message_class",
 ]
 
-PROTOBUF_ENCODING = "application/protobuf"
-JSON_ENCODING = "application/json"
-SAMPLES_PROTOBUF = "application/protobuf;hsmc.SampleBatch"
-TRUTH_PROTOBUF = "application/protobuf;hsmc.TruthBatch"
-ESTIMATES_PROTOBUF = "application/protobuf;hsmc.EstimateBatch"
-EVENT_PROTOBUF = "application/protobuf;hsmc.Event"
-
 MAX_PAYLOAD_BYTES = 16 * 1024 * 1024  # larger messages are rejected as oversize
 MAX_BATCH = 100_000  # samples per message
 MAX_DIM = 1024  # motor / sensor dimension
 
-_JSON_NAMES = {"application/json", "text/json", "text/json5", "application/json5"}
-_UNTYPED = {"", "zenoh/bytes", "zenoh/string", "text/plain", "application/octet-stream"}
 
-
-def codec_of(encoding: str, payload: bytes = b"", full_name: str | None = None) -> str:
-    """``"protobuf"`` or ``"json"`` for a zenoh encoding string. Untyped payloads (zenoh's
-    default ``zenoh/bytes``, as sent by zenoh's example programs) are sniffed as JSON."""
-    enc = str(encoding or "")
-    base, _, schema = enc.partition(";")
-    base = base.strip().lower()
-    if base == PROTOBUF_ENCODING:
-        if schema and full_name and schema.strip() != full_name:
-            raise ValueError(f"wrong schema {schema.strip()!r}, expected {full_name!r}")
-        return "protobuf"
-    if base in _JSON_NAMES:
-        return "json"
-    if base in _UNTYPED and bytes(payload[:64]).lstrip().startswith(b"{"):
-        return "json"
-    raise ValueError(f"unsupported encoding {enc!r}")
-
-
-def reply_encoding(sample_encoding: str, payload: bytes = b"") -> str:
-    """The encoding estimates go back in: the one the samples came in."""
-    codec = codec_of(sample_encoding, payload)
-    return ESTIMATES_PROTOBUF if codec == "protobuf" else JSON_ENCODING
-
-
-def _check_size(payload: bytes) -> None:
+def _is_json(payload: bytes, encoding: str, message: str) -> bool:
+    """After the size check: True for a JSON payload, False for protobuf ``hsmc.<message>``
+    (ValueError for an oversize payload, another schema or an unknown encoding)."""
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise ValueError(f"oversize payload ({len(payload)} bytes > {MAX_PAYLOAD_BYTES})")
+    return codec_of(encoding, payload, f"hsmc.{message}") == "json"
 
 
 def _check_rows(arr: np.ndarray, name: str) -> None:
@@ -93,8 +73,7 @@ def _check_rows(arr: np.ndarray, name: str) -> None:
 
 def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     """Decode and validate a sample message (one sample or a batch)."""
-    _check_size(payload)
-    if codec_of(encoding, payload, "hsmc.SampleBatch") == "json":
+    if _is_json(payload, encoding, "SampleBatch"):
         seq, t, motor, sensor = json_codec.samples_fields(payload)
     else:
         f = decode_fields("SampleBatch", payload)
@@ -133,9 +112,7 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
             "motor": motor.tolist(),
             "sensor": sensor.tolist(),
         }
-        if len(batch) == 1:
-            obj = {k: v[0] for k, v in obj.items()}
-        return json.dumps(obj, separators=(",", ":")).encode()
+        return json_codec.dumps(obj, single=len(batch) == 1)
     return encode_fields(
         "SampleBatch",
         {
@@ -151,8 +128,7 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
 
 def decode_truth(payload: bytes, encoding: str) -> TruthBatch:
     """Decode a ground-truth message."""
-    _check_size(payload)
-    if codec_of(encoding, payload, "hsmc.TruthBatch") == "json":
+    if _is_json(payload, encoding, "TruthBatch"):
         seq, config, d, phi = json_codec.truth_fields(payload)
     else:
         f = decode_fields("TruthBatch", payload)
@@ -167,9 +143,7 @@ def encode_truth(truth: TruthBatch, encoding: str = TRUTH_PROTOBUF) -> bytes:
     cols = {"seq": truth.seq, "config": truth.config, "d": truth.d, "phi": truth.phi}
     if codec_of(encoding, b"{") == "json":
         obj = {k: np.asarray(v).tolist() for k, v in cols.items()}
-        if len(truth) == 1:
-            obj = {k: v[0] for k, v in obj.items()}
-        return json.dumps(obj, separators=(",", ":")).encode()
+        return json_codec.dumps(obj, single=len(truth) == 1)
     return encode_fields("TruthBatch", cols)
 
 
@@ -201,8 +175,7 @@ def encode_estimates(batch: SampleBatch, est: Any, encoding: str) -> bytes:
 def decode_estimates(payload: bytes, encoding: str) -> dict[str, np.ndarray]:
     """Estimates as arrays: seq, t, state (n,), contexts (n, levels), context_ids (K,),
     posterior (n, K), surprise (n,)."""
-    _check_size(payload)
-    if codec_of(encoding, payload, "hsmc.EstimateBatch") == "json":
+    if _is_json(payload, encoding, "EstimateBatch"):
         return json_codec.estimates_fields(payload)
     f = decode_fields("EstimateBatch", payload)
     n = len(f["seq"])

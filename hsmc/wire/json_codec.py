@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["loads", "samples_fields", "truth_fields", "estimates_json", "estimates_fields"]
+__all__ = ["loads", "dumps", "samples_fields", "truth_fields", "estimates_json", "estimates_fields"]
 
 
 def loads(payload: bytes) -> dict[str, Any]:
@@ -26,6 +26,14 @@ def loads(payload: bytes) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise ValueError("bad JSON: expected an object")
     return obj
+
+
+def dumps(obj: dict[str, list[Any]], single: bool) -> bytes:
+    """A compact JSON message of per-sample lists; ``single``: the one-sample form (each
+    field its only entry)."""
+    if single:
+        obj = {k: v[0] for k, v in obj.items()}
+    return json.dumps(obj, separators=(",", ":")).encode()
 
 
 def _get(obj: dict[str, Any], name: str) -> Any:
@@ -129,9 +137,7 @@ def estimates_json(
         "posterior": post,
         "surprise": [_finite(x) for x in np.asarray(surprise, dtype=float).tolist()],
     }
-    if single and len(obj["seq"]) == 1:
-        obj = {k: v[0] for k, v in obj.items()}
-    return json.dumps(obj, separators=(",", ":")).encode()
+    return dumps(obj, single=single and len(obj["seq"]) == 1)
 
 
 def estimates_fields(payload: bytes) -> dict[str, Any]:
