@@ -24,8 +24,9 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 bench: $(STAMP)
-	$(VENV)/bin/hsmc bench
-	$(PY) -m hsmc.bench_service
+	$(PY) -m benchmarks.library
+	$(PY) -m benchmarks.service
+	$(PY) -m benchmarks.rerun_overhead
 
 eval: $(STAMP)
 	for s in translate5 translate-rotate-3x2 translate-continuous; do \

@@ -15,13 +15,12 @@ import sys
 # command name -> module exposing register(subparsers)
 COMMANDS: dict[str, str] = {
     "eval": "hsmc.evaluation.evaluate",
-    "bench": "hsmc.bench",
     "sim": "hsmc.service.sim_cmd",
     "learn": "hsmc.service.learn_cmd",
     "router": "hsmc.service.router_cmd",
     "demo": "hsmc.service.demo_cmd",
-    "record": "bridges.record",
-    "replay": "bridges.replay",
+    "record": "hsmc.bridges.record",
+    "replay": "hsmc.bridges.replay",
     "score": "hsmc.mcap.score",
     "mcap": "hsmc.mcap.info",
 }

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import socket
 import sys
 import threading
 import time
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..sinks.base import NullSink
+from . import loopback
 from .common import LearnerPool, add_learner_args, build_sinks, learner_config
 from .zconfig import StopFlag
 
@@ -83,25 +83,6 @@ class ScoreSink(NullSink):
         return out
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _session(listen: str | None = None, connect: str | None = None) -> Any:
-    import zenoh
-
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    if listen:
-        conf.insert_json5("listen/endpoints", f'["{listen}"]')
-    if connect:
-        conf.insert_json5("connect/endpoints", f'["{connect}"]')
-    return zenoh.open(conf)
-
-
 def _recording_sinks(args: argparse.Namespace, out: Path) -> tuple[list[Any], dict[str, Path]]:
     """The rerun and MCAP sinks of the demo, and the files they write."""
     files = {name: out / f"demo.{name}" for name, skip in (("rrd", args.no_rrd),
@@ -132,9 +113,9 @@ def run(args: argparse.Namespace) -> int:
     sinks, files = _recording_sinks(args, out)
     stop.install()  # again: rerun's native SIGINT handler replaces ours
     score = ScoreSink()
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    lsession = _session(listen=endpoint)
-    ssession = _session(connect=endpoint)
+    endpoint = loopback.endpoint(loopback.free_port())
+    lsession = loopback.session(listen=endpoint)
+    ssession = loopback.session(connect=endpoint)
     sim_stop = StopFlag()
     sim_kw = dict(
         scenario=args.scenario,

@@ -1,4 +1,5 @@
-"""``hsmc bench``: the library's speed, as figures and ratios measured in one run.
+"""The library's speed, as figures and ratios measured in one run:
+``python -m benchmarks.library`` (``make bench``).
 
 - ingestion between re-clusterings (default config, 2-D samples, batches of 100);
 - amortized over a whole run including all its re-clusterings;
@@ -15,13 +16,13 @@ import time
 
 import numpy as np
 
-from . import Learner, LearnerConfig
-from .core.recluster import recluster
-from .core.spectral import spectral_partition
-from .evaluation.metrics import adjusted_rand
-from .sim.wall import WallWorld, preset
+from hsmc import Learner, LearnerConfig
+from hsmc.core.recluster import recluster
+from hsmc.core.spectral import spectral_partition
+from hsmc.evaluation.metrics import adjusted_rand
+from hsmc.sim import WallWorld, preset
 
-__all__ = ["run_bench", "register"]
+__all__ = ["run_bench", "main"]
 
 
 def _planted(n_blocks: int, size: int, p_in: float, degree: int, seed: int):
@@ -91,7 +92,14 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
     return out
 
 
-def run(args: argparse.Namespace) -> int:
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.library", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=60000)
+    p.add_argument("--batch", type=int, default=100)
+    p.add_argument("--no-sklearn", action="store_true", help="skip the sklearn baseline")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
     res = run_bench(args.steps, args.batch, not args.no_sklearn)
     if args.json:
         print(json.dumps(res))
@@ -101,10 +109,5 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub) -> None:
-    p = sub.add_parser("bench", help="library speed benchmark (figures and ratios)")
-    p.add_argument("--steps", type=int, default=60000)
-    p.add_argument("--batch", type=int, default=100)
-    p.add_argument("--no-sklearn", action="store_true", help="skip the sklearn baseline")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=run)
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""Measure what rerun logging costs the learner: ``python -m hsmc.recording.bench_rerun``.
+"""Measure what rerun logging costs the learner: ``python -m benchmarks.rerun_overhead``.
 
 Runs the same simulated stream (batches of 100) through ``Learner.learn_many`` twice, once
 alone and once feeding a :class:`~hsmc.sinks.rerun_sink.RerunSink` the way the service does
@@ -15,6 +15,8 @@ import os
 import tempfile
 import time
 from typing import Any
+
+from hsmc.events import RECLUSTER
 
 
 def _run(chunks: list[Any], sink: Any | None) -> dict[str, float]:
@@ -37,7 +39,7 @@ def _run(chunks: list[Any], sink: Any | None) -> dict[str, float]:
         sink.on_estimates("bench", sb, est, b"", "")
         for ev in events:
             sink.on_event("bench", ev)
-            if ev.get("kind") == "recluster":
+            if ev.get("kind") == RECLUSTER:
                 sink.on_recluster("bench", learner)
         in_sink += time.thread_time() - s0
     if sink is not None:
@@ -49,10 +51,11 @@ def _run(chunks: list[Any], sink: Any | None) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Print a JSON line: samples/s without and with the sink, and the overhead ratios."""
-    from hsmc.sim.wall import WallWorld, preset
+    from hsmc.sim import WallWorld, preset
     from hsmc.sinks.rerun_sink import RerunSink
 
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m benchmarks.rerun_overhead", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=40_000)
     p.add_argument("--scenario", default="translate5")
     p.add_argument("--every", type=int, default=10)

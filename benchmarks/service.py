@@ -1,4 +1,4 @@
-"""Service benchmark (issue 3 section 5): ``python -m hsmc.bench_service``.
+"""Service benchmark: ``python -m benchmarks.service`` (``make bench``).
 
 1. Throughput: the same samples learned in-process with ``learn_many`` (batches of 100) and
    end to end through ``hsmc learn`` (publisher process -> learner process -> estimates back
@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -24,23 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from hsmc.events import RECLUSTER
+from hsmc.service import loopback
+
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _session(connect: str) -> Any:
-    import zenoh
-
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", json.dumps([connect]))
-    return zenoh.open(conf)
 
 
 def _hsmc(*args: str) -> subprocess.Popen[bytes]:
@@ -62,36 +48,25 @@ def _wait_learner(session: Any, timeout: float = 30.0) -> None:
     raise RuntimeError("learner did not come up")
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        k, _, v = item.partition("=")
-        try:
-            out[k] = json.loads(v)
-        except json.JSONDecodeError:
-            out[k] = v
-    return out
-
-
 def _set_flags(items: list[str]) -> list[str]:
     flags = [f for item in items for f in ("--set", item)]
-    return flags + ["--recluster", RECLUSTER[0]]
+    return flags + ["--recluster", RECLUSTER_MODE[0]]
 
 
-RECLUSTER = ["thread"]  # the service's --recluster choice for this run
+RECLUSTER_MODE = ["thread"]  # the service's --recluster choice for this run
 
 
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
     """learn_many samples/s on the stream the simulator publishes (same config as the
     service: background re-clustering)."""
-    from . import Learner
-    from .service.common import LearnerPool
-    from .sim.wall import WallWorld, preset
+    from hsmc import Learner, LearnerConfig
+    from hsmc.service.common import LearnerPool
+    from hsmc.sim import WallWorld, preset
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
-    pool = LearnerPool(None, recluster=RECLUSTER[0])  # the service's executor
+    pool = LearnerPool(None, recluster=RECLUSTER_MODE[0])  # the service's executor
     try:
-        learner = Learner(executor=pool.executor, **_overrides(list(sets)))
+        learner = Learner(LearnerConfig.from_items(list(sets)), executor=pool.executor)
         done = []
         for i in range(0, steps, batch):
             learner.learn_many(c.motor[i : i + batch], c.sensor[i : i + batch])
@@ -138,9 +113,9 @@ def end_to_end_rate(
     scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()
 ) -> float:
     """Samples/s from the first to the last estimate message seen by this process."""
-    from . import wire
+    from hsmc import wire
 
-    ep = f"tcp/127.0.0.1:{_port()}"
+    ep = loopback.endpoint(loopback.free_port())
     flags = ["--no-multicast-scouting"]
     learner = _hsmc(
         "learn", "-l", ep, *flags, "--max-samples", str(steps + WARM), *_set_flags(sets)
@@ -149,7 +124,7 @@ def end_to_end_rate(
     times: list[float] = []
     counts: list[int] = []
     try:
-        with _session(ep) as s:
+        with loopback.session(connect=ep) as s:
             done = threading.Event()
 
             def on_est(sample: Any) -> None:
@@ -204,12 +179,12 @@ def latency(
     """Single-sample publishing at ``rate`` Hz; latency = estimate arrival - publish time."""
     import zenoh
 
-    from . import wire
-    from .sim.wall import WallWorld, preset
-    from .types import SampleBatch
+    from hsmc import wire
+    from hsmc.sim import WallWorld, preset
+    from hsmc.types import SampleBatch
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
-    ep = f"tcp/127.0.0.1:{_port()}"
+    ep = loopback.endpoint(loopback.free_port())
     learner = _hsmc(
         "learn",
         "-l",
@@ -223,7 +198,7 @@ def latency(
     recv: list[tuple[float, bytes, str]] = []
     events: list[bytes] = []
     try:
-        with _session(ep) as s:
+        with loopback.session(connect=ep) as s:
             done = threading.Event()
 
             def on_est(sample: Any) -> None:
@@ -275,7 +250,7 @@ def latency(
             lat[q] = t - sent[q]
     ms = lat * 1e3
     evs = [json.loads(e) for e in events]
-    rec = [e.get("sample") for e in evs if e.get("kind") == "recluster"]
+    rec = [e.get("sample") for e in evs if e.get("kind") == RECLUSTER]
     after = ms[warm_until:]  # past the warm-up (prototype initialisation, first imports)
     return {
         "n": int(np.isfinite(ms).sum()),
@@ -291,7 +266,7 @@ def latency(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hsmc.bench_service", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m benchmarks.service", description=__doc__)
     p.add_argument("--scenario", default="translate5")
     p.add_argument("--steps", type=int, default=40_000, help="throughput run length")
     p.add_argument("--latency-steps", type=int, default=12_000, help="1 kHz run length")
@@ -307,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     p.add_argument("--repeats", type=int, default=2, help="throughput runs (best is kept)")
     a = p.parse_args(argv)
-    RECLUSTER[0] = a.recluster
+    RECLUSTER_MODE[0] = a.recluster
     if a.sets:
         print("learner overrides:", " ".join(a.sets))
     inprocess_rate(a.scenario, a.seed + 1, 5000, 100, a.sets)  # warm imports and caches
