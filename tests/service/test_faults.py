@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 import pytest
-from test_service_support import (
+
+from .support import (
     ZFLAGS,
     collect,
     endpoint,

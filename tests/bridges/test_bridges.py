@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "recordings" / "fixtures" / "translate-rotate-3x2.mcap"
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 ZARGS = ["-m", "peer", "--no-multicast-scouting"]

@@ -5,7 +5,8 @@ one-line error and a non-zero exit."""
 from __future__ import annotations
 
 import pytest
-from test_service_support import (
+
+from .support import (
     ZFLAGS,
     endpoint,
     finish,

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "recordings" / "fixtures"
 RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}

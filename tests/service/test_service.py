@@ -7,7 +7,10 @@ import json
 
 import numpy as np
 import pytest
-from test_service_support import (
+
+from hsmc.evaluation.metrics import adjusted_rand  # noqa: E402
+
+from .support import (
     ZFLAGS,
     collect,
     endpoint,
@@ -21,8 +24,6 @@ from test_service_support import (
     wait_port,
     zsession,
 )
-
-from hsmc.evaluation.metrics import adjusted_rand  # noqa: E402
 
 zenoh = pytest.importorskip("zenoh")
 
