@@ -1,3 +1,7 @@
+"""The learner's API: estimate shapes, events, summary, snapshots without pickle, any
+sample dimension, fixed k, the viewer's pictures, the state dict and the read-only view.
+Determinism, batching, snapshot exactness and bad input: ``test_check_learner.py``."""
+
 import numpy as np
 import pytest
 
@@ -11,20 +15,6 @@ SMALL = dict(n_prototypes=60, warmup=400, first_recluster=1000, recluster_every=
 @pytest.fixture(scope="module")
 def stream():
     return WallWorld(preset("translate5"), seed=7).step(6000)
-
-
-def run(learner, chunk, sizes):
-    out, i = [], 0
-    for n in sizes:
-        if i >= len(chunk):
-            break
-        out.append(learner.learn_many(chunk.motor[i : i + n], chunk.sensor[i : i + n]))
-        i += n
-    return out
-
-
-def cat(ests, field):
-    return np.concatenate([getattr(e, field) for e in ests])
 
 
 def test_estimate_shapes_and_api(stream):
@@ -49,39 +39,6 @@ def test_estimate_shapes_and_api(stream):
     assert s["n_samples"] == n and len(s["levels"]) == 2 and s["version"] >= 1
 
 
-def test_estimates_do_not_depend_on_batching(stream):
-    a = run(Learner(**SMALL), stream, [100] * 60)
-    rng = np.random.default_rng(0)
-    b = run(Learner(**SMALL), stream, rng.integers(1, 250, 200).tolist() + [6000])
-    c = [Learner(**SMALL)]
-    ones = [c[0].learn_one(stream.motor[i], stream.sensor[i]) for i in range(2500)]
-    # discrete outputs are identical for any batching; floats agree to rounding
-    # (byte-identical for the same batching, see the snapshot test)
-    for field in ("states", "version"):
-        np.testing.assert_array_equal(cat(a, field), cat(b, field))
-        np.testing.assert_array_equal(cat(a, field)[:2500], cat(ones, field))
-    np.testing.assert_allclose(cat(a, "surprise"), cat(b, "surprise"), rtol=1e-12)
-    np.testing.assert_allclose(cat(a, "surprise")[:2500], cat(ones, "surprise"), rtol=1e-12)
-    np.testing.assert_array_equal(np.vstack([e.contexts for e in a]),
-                                  np.vstack([e.contexts for e in b]))
-
-
-@pytest.mark.parametrize("cut", [300, 2222, 4100])
-def test_snapshot_resume_is_exact(stream, cut, tmp_path):
-    # cut=300: still warming up; 2222: a re-clustering is pending (delay 400); 4100: settled
-    cfg = dict(SMALL, apply_delay=400)
-    ref = Learner(**cfg)
-    full = run(ref, stream, [cut, len(stream) - cut])
-    lr = Learner(**cfg)
-    run(lr, stream, [cut])
-    path = tmp_path / "snap.npz"
-    lr.save(path)
-    back = Learner.load(path)
-    rest = back.learn_many(stream.motor[cut:], stream.sensor[cut:])
-    for field in ("states", "surprise", "version", "contexts", "posterior", "context_ids"):
-        np.testing.assert_array_equal(getattr(full[1], field), getattr(rest, field))
-
-
 def test_snapshot_contains_no_pickle(stream, tmp_path):
     lr = Learner(**SMALL)
     lr.learn_many(stream.motor[:3000], stream.sensor[:3000])
@@ -93,43 +50,12 @@ def test_snapshot_contains_no_pickle(stream, tmp_path):
         Learner.load(tmp_path / "bad.npz")
 
 
-@pytest.mark.parametrize("motor, sensor, field", [
-    (np.zeros((3, 1)), np.zeros((4, 1)), "sensor"),
-    (np.full((2, 1), np.nan), np.zeros((2, 1)), "motor"),
-    (np.zeros((2, 1)), np.array([[1.0], [np.inf]]), "sensor"),
-    (np.zeros((0, 1)), np.zeros((0, 1)), "empty"),
-    (np.zeros(3), np.zeros(3), "motor"),
-    ([["a"]], [[1.0]], "motor"),
-])
-def test_bad_input_raises_and_leaves_learner_unchanged(stream, motor, sensor, field):
-    lr = Learner(**SMALL)
-    lr.learn_many(stream.motor[:500], stream.sensor[:500])
-    before = lr.snapshot()
-    with pytest.raises(ValueError, match=field):
-        lr.learn_many(motor, sensor)
-    assert lr.snapshot() == before
-
-
-def test_dimension_change_mid_stream_is_rejected(stream):
-    lr = Learner(**SMALL)
-    lr.learn_many(stream.motor[:10], stream.sensor[:10])
-    with pytest.raises(ValueError, match="sensor: dimension changed"):
-        lr.learn_many(np.zeros((2, 1)), np.zeros((2, 2)))
-
-
 def test_any_dimension_and_fixed_k():
     rng = np.random.default_rng(0)
     lr = Learner(LearnerConfig(**SMALL, k=3))
     est = lr.learn_many(rng.normal(size=(5000, 3)), rng.normal(size=(5000, 4)))
     assert len(np.unique(est.contexts[-500:, 0])) <= 3
     assert lr.models.n_contexts == 3
-
-
-def test_config_is_validated():
-    with pytest.raises(ValueError):
-        LearnerConfig(k=0)
-    with pytest.raises(ValueError):
-        LearnerConfig(n_prototypes=500, warmup=100)
 
 
 def test_inspect_gives_the_viewer_its_pictures(stream):

@@ -1,40 +1,24 @@
-"""Recording and inspection (issue 4): MCAP sink and source, ``hsmc mcap``, ``hsmc score``,
-``hsmc learn --input`` on a bundled recording, the rerun sink, damaged files."""
+"""MCAP recordings: the sink's channels, schemas and metadata, the reader, ``hsmc mcap
+info|recover``, ``hsmc score``, ``hsmc learn --input`` on a bundled recording (and the same
+file through rerun's MCAP importer), damaged files, and a SIGKILLed writer."""
 
 from __future__ import annotations
 
+import json
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-FIXTURES = ROOT / "recordings" / "fixtures"
-RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+from hsmc import wire
+from hsmc.mcap.info import info
+from hsmc.mcap.synth import write_sim_recording
+
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
-
-
-def hsmc(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "hsmc", *args], cwd=ROOT, env=ENV, capture_output=True,
-        text=True, timeout=timeout,
-    )
-
-
-def learn_cmd_available() -> bool:
-    return (ROOT / "hsmc" / "service" / "learn_cmd.py").exists()
-
-
-def messages(path: Path) -> list[tuple[str, bytes, str]]:
-    from hsmc.mcap.reader import iter_mcap
-
-    return [(k, p, e) for k, p, e, _ in iter_mcap(str(path))]
 
 
 def assert_clean_error(res: subprocess.CompletedProcess[str], name: str) -> None:
@@ -45,23 +29,20 @@ def assert_clean_error(res: subprocess.CompletedProcess[str], name: str) -> None
 
 
 # -- MCAP sink / source ------------------------------------------------------------------
-def test_fixtures_hold_samples_and_truth_of_three_presets() -> None:
-    from hsmc.mcap.info import info
-
+def test_fixtures_hold_samples_and_truth_of_three_presets(fixtures) -> None:
     for name in ("translate5", "translate-rotate-3x2", "translate-continuous"):
-        d = info(str(FIXTURES / f"{name}.mcap"))
+        d = info(str(fixtures / f"{name}.mcap"))
         chans = {c["topic"]: c for c in d["channels"]}
         assert chans["/hsmc/sim/samples"]["messages"] == 200
         assert chans["/hsmc/sim/truth"]["schema"] == "hsmc.TruthBatch (protobuf)"
         assert d["metadata"]["hsmc.run"]["scenario"] == name
-    total = sum(os.path.getsize(p) for p in FIXTURES.glob("*.mcap"))
+    total = sum(os.path.getsize(p) for p in fixtures.glob("*.mcap"))
     assert total < 3_000_000
 
 
-def test_mcap_sink_channels_schemas_metadata_events(tmp_path: Path) -> None:
+def test_mcap_sink_channels_schemas_metadata_events(tmp_path: Path, messages) -> None:
     from mcap.reader import make_reader
 
-    from hsmc import wire
     from hsmc.sinks.mcap_sink import McapSink
     from hsmc.types import SampleBatch
 
@@ -97,9 +78,7 @@ def test_mcap_sink_channels_schemas_metadata_events(tmp_path: Path) -> None:
     assert wire.decode_event(msgs[2][1], msgs[2][2])["kind"] == "recluster"
 
 
-def test_recover_truncated_file_keeps_complete_chunks(tmp_path: Path) -> None:
-    from hsmc.mcap.synth import write_sim_recording
-
+def test_recover_truncated_file_keeps_complete_chunks(tmp_path: Path, hsmc, messages) -> None:
     src = tmp_path / "full.mcap"
     write_sim_recording(str(src), "translate5", steps=60_000, batch=100)
     data = src.read_bytes()
@@ -116,8 +95,8 @@ def test_recover_truncated_file_keeps_complete_chunks(tmp_path: Path) -> None:
     assert res.returncode == 0 and "/hsmc/sim/samples" in res.stdout
 
 
-def test_damaged_files_give_one_line_errors(tmp_path: Path) -> None:
-    src = FIXTURES / "translate5.mcap"
+def test_damaged_files_give_one_line_errors(tmp_path: Path, fixtures, hsmc) -> None:
+    src = fixtures / "translate5.mcap"
     data = src.read_bytes()
     trunc = tmp_path / "trunc.mcap"
     trunc.write_bytes(data[: len(data) // 2])
@@ -136,17 +115,14 @@ def test_damaged_files_give_one_line_errors(tmp_path: Path) -> None:
                  "--no-multicast-scouting", "-l", "tcp/127.0.0.1:0"),
             str(bad),
         )
-        if learn_cmd_available():
-            assert_clean_error(hsmc("learn", "--input", str(bad)), str(bad))
+        assert_clean_error(hsmc("learn", "--input", str(bad)), str(bad))
 
 
 # -- learn --input, score, rerun mcap convert ---------------------------------------------
 @pytest.fixture(scope="module")
-def learned(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    if not learn_cmd_available():
-        pytest.skip("hsmc learn (service issue) not available")
+def learned(tmp_path_factory: pytest.TempPathFactory, fixtures, hsmc) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("learn")
-    src = FIXTURES / "translate5.mcap"
+    src = fixtures / "translate5.mcap"
     r1 = hsmc("learn", "--input", str(src), "--mcap", str(d / "a.mcap"), "--rrd", str(d / "a.rrd"))
     assert r1.returncode == 0, r1.stderr
     r2 = hsmc("learn", "--input", str(src), "--mcap", str(d / "b.mcap"))
@@ -154,37 +130,37 @@ def learned(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {"a": d / "a.mcap", "b": d / "b.mcap", "rrd": d / "a.rrd"}
 
 
-def test_learn_input_is_deterministic_and_scores(learned: dict[str, Path]) -> None:
+def test_learn_input_is_deterministic_and_scores(learned: dict[str, Path], fixtures, hsmc,
+                                                 messages) -> None:
     def est(p: Path) -> list[bytes]:
         return [m for k, m, _ in messages(p) if k.endswith("/estimates")]
 
     a, b = est(learned["a"]), est(learned["b"])
     assert len(a) == 200 and a == b  # byte-identical estimates
     samples = [m for k, m, _ in messages(learned["a"]) if k.endswith("/samples")]
-    fixture = [m for k, m, _ in messages(FIXTURES / "translate5.mcap") if k.endswith("/samples")]
+    fixture = [m for k, m, _ in messages(fixtures / "translate5.mcap") if k.endswith("/samples")]
     assert samples == fixture
     res = hsmc("score", str(learned["a"]), "--json")
     assert res.returncode == 0, res.stderr
-    import json
-
     r = json.loads(res.stdout)["agents"]["sim"]
     assert r["samples"] == 10_000
     assert max(a for a in r["ari"] if a is not None) >= 0.5
 
 
-def test_learn_rrd_verifies(learned: dict[str, Path]) -> None:
+def test_learn_rrd_verifies(learned: dict[str, Path], rerun_bin) -> None:
     rrd = learned["rrd"]
-    res = subprocess.run([RERUN, "rrd", "verify", str(rrd), str(rrd.with_suffix(".rbl"))],
+    res = subprocess.run([rerun_bin, "rrd", "verify", str(rrd), str(rrd.with_suffix(".rbl"))],
                          env=ENV, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
 
 
-def test_rerun_mcap_convert_decodes_fields(learned: dict[str, Path], tmp_path: Path) -> None:
+def test_rerun_mcap_convert_decodes_fields(learned: dict[str, Path], tmp_path: Path,
+                                           rerun_bin) -> None:
     out = tmp_path / "conv.rrd"
-    res = subprocess.run([RERUN, "mcap", "convert", str(learned["a"]), "-o", str(out)],
+    res = subprocess.run([rerun_bin, "mcap", "convert", str(learned["a"]), "-o", str(out)],
                          env=ENV, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
-    res = subprocess.run([RERUN, "rrd", "print", "-vv", str(out)], env=ENV,
+    res = subprocess.run([rerun_bin, "rrd", "print", "-vv", str(out)], env=ENV,
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     text = res.stdout
@@ -196,34 +172,24 @@ def test_rerun_mcap_convert_decodes_fields(learned: dict[str, Path], tmp_path: P
 
 
 # -- SIGKILL mid-run ----------------------------------------------------------------------
-@pytest.mark.skipif(not learn_cmd_available(), reason="hsmc learn not available")
-def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
-    from hsmc.mcap.synth import write_sim_recording
+def test_sigkill_loses_at_most_the_last_second(tmp_path: Path, procs, hsmc) -> None:
+    from hsmc.mcap.reader import iter_mcap
 
     src = tmp_path / "long.mcap"
     write_sim_recording(str(src), "translate5", steps=100_000, batch=100)
     out = tmp_path / "killed.mcap"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hsmc", "learn", "--input", str(src), "--mcap", str(out)],
-        cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
-            time.sleep(0.05)  # the first chunks are on disk
-        time.sleep(1.5)
-        assert proc.poll() is None, "the learner finished before it could be killed"
-        killed_at = time.time_ns()
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc = procs.start("learn", "--input", str(src), "--mcap", str(out))
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
+        time.sleep(0.05)  # the first chunks are on disk
+    time.sleep(1.5)
+    assert proc.poll() is None, "the learner finished before it could be killed"
+    killed_at = time.time_ns()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
     rec = tmp_path / "recovered.mcap"
     res = hsmc("mcap", "recover", str(out), str(rec))
     assert res.returncode == 0, res.stderr
-    from hsmc import wire
-    from hsmc.mcap.reader import iter_mcap
 
     seqs, last_log = [], 0
     for key, payload, enc, log_ns in iter_mcap(str(rec)):
@@ -234,54 +200,3 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
     assert len(seq) >= 1000 and np.array_equal(seq, np.arange(len(seq)))  # no holes
     # flushed about every second: what is lost was written in the last second (+ slack)
     assert killed_at - last_log < 1.5e9
-
-
-# -- rerun sink ---------------------------------------------------------------------------
-class _FakeLearner:
-    def inspect(self) -> dict[str, np.ndarray]:
-        rng = np.random.default_rng(0)
-        pc = rng.integers(-1, 3, 20)
-        return {"prototypes": rng.normal(size=(20, 2)), "prototype_context": pc,
-                "embedding": rng.normal(size=(20, 3)), "embedding_context": pc,
-                "transition_matrix": rng.poisson(2.0, (20, 20)).astype(float),
-                "order": np.argsort(pc, kind="stable"), "version": 1, "levels": []}
-
-
-def test_rerun_sink_writes_views_and_verifies(tmp_path: Path) -> None:
-    from types import SimpleNamespace
-
-    from hsmc.sim.wall import WallWorld, preset
-    from hsmc.sinks.rerun_sink import RerunSink
-    from hsmc.types import SampleBatch, TruthBatch
-
-    path = tmp_path / "run.rrd"
-    sink = RerunSink(str(path), run_id="test-run", app_id="hsmc.test")
-    assert sink.app_id == "hsmc_test"
-    world = WallWorld(preset("translate5"), seed=1)
-    for i in range(30):
-        c = world.step(100)
-        b = SampleBatch(c.seq, c.t, c.motor, c.sensor)
-        ctx = np.stack([c.config, c.config // 2], 1)
-        est = SimpleNamespace(states=c.seq % 7, contexts=ctx, context_ids=np.arange(5),
-                              posterior=np.eye(5)[c.config], surprise=np.ones(100))
-        sink.on_truth("r1", TruthBatch(c.seq, c.config, c.d, c.phi), b"", "")
-        sink.on_samples("r1", b, b"", "")
-        sink.on_estimates("r1", b, est, b"", "")
-        if i % 10 == 9:
-            sink.on_event("r1", {"kind": "recluster", "sample": int(c.seq[-1])})
-            sink.on_recluster("r1", _FakeLearner())
-    sink.on_event("r1", {"kind": "dropped", "count": 3})
-    sink.close()
-    rbl = path.with_suffix(".rbl")
-    assert rbl.exists()
-    res = subprocess.run([RERUN, "rrd", "verify", str(path), str(rbl)], env=ENV,
-                         capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
-    text = subprocess.run([RERUN, "rrd", "print", str(path)], env=ENV, capture_output=True,
-                          text=True, timeout=60).stdout
-    for entity in ("/world/r1/wall", "/world/r1/beam", "/sensorimotor/r1/samples",
-                   "/sensorimotor/r1/prototypes", "/spectral/r1", "/transitions/r1",
-                   "/tracking/posterior/r1/ctx0", "/tracking/contexts/r1/level2",
-                   "/tracking/contexts/r1/truth", "/tracking/surprise/r1", "/events/r1"):
-        assert f" - {entity} - " in text, entity
-    assert "test-run" in text and "hsmc_test" in text

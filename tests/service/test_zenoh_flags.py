@@ -5,13 +5,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
-import sys
 
 import pytest
 
-pytest.importorskip("zenoh")
-from hsmc.service.zconfig import ConfigError, add_zenoh_args, make_config  # noqa: E402
+from hsmc.service.zconfig import ConfigError, add_zenoh_args, make_config
 
 
 def _parse(*argv: str) -> argparse.Namespace:
@@ -64,21 +61,14 @@ def test_bad_flags_raise_config_error(argv: list[str]) -> None:
         make_config(_parse(*argv))
 
 
-@pytest.mark.parametrize("cmd", ["sim", "learn", "router", "demo"])
-def test_help(cmd: str) -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "hsmc", cmd, "--help"], capture_output=True, text=True, timeout=60
-    )
+@pytest.mark.parametrize("cmd", ["sim", "learn", "router", "demo", "record", "replay"])
+def test_help(cmd: str, hsmc) -> None:
+    out = hsmc(cmd, "--help")
     assert out.returncode == 0 and "usage" in out.stdout
     assert cmd == "demo" or "--connect" in out.stdout
 
 
-def test_bad_cfg_on_the_command_line_is_one_line() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "hsmc", "sim", "--cfg", "bogus/key:1", "--steps", "1"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+def test_bad_cfg_on_the_command_line_is_one_line(hsmc) -> None:
+    out = hsmc("sim", "--cfg", "bogus/key:1", "--steps", "1")
     assert out.returncode == 2
     assert "Traceback" not in out.stderr and "zenoh config" in out.stderr

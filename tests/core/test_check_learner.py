@@ -1,0 +1,53 @@
+"""``hsmc.checks.check_learner`` over several configurations and every world preset:
+determinism, batching invariance, snapshot exactness, bad input, input not mutated."""
+
+import numpy as np
+import pytest
+
+from hsmc import LearnerConfig
+from hsmc.checks import check_learner
+from hsmc.sim import PRESETS, WallWorld, preset
+
+STEPS = 6000
+# short streams: re-clusterings early and often, so every check sees several partitions
+SHORT = dict(n_prototypes=60, warmup=400, first_recluster=1500, recluster_every=2000,
+             apply_delay=300)
+
+
+def stream(name="translate5", seed=0, three_d=False):
+    c = WallWorld(preset(name), seed=seed).step(STEPS)
+    sensor = np.hstack([c.sensor, c.sensor**2]) if three_d else c.sensor
+    return c.motor, sensor
+
+
+@pytest.mark.parametrize("name, config, three_d", [
+    ("defaults", LearnerConfig(first_recluster=1500, apply_delay=300), False),
+    ("short", LearnerConfig(**SHORT), False),
+    ("fixed k", LearnerConfig(**SHORT, k=3), False),
+    ("three levels", LearnerConfig(**SHORT, n_levels=3), False),
+    ("3-D samples", LearnerConfig(**SHORT), True),
+    ("parsimony", LearnerConfig(**SHORT, parsimony=True, k_max=8), False),
+])
+def test_configs(name, config, three_d):
+    check_learner(config, *stream(seed=1, three_d=three_d))
+
+
+@pytest.mark.parametrize("world", sorted(set(PRESETS) - {"translate5"}))
+def test_worlds(world):
+    check_learner(LearnerConfig(**SHORT), *stream(world, seed=2))
+
+
+def test_a_broken_property_is_caught(monkeypatch):
+    """The suite can fail: a learner whose estimates depend on the batching is reported."""
+    from hsmc.core import learner as learner_mod
+
+    real = learner_mod.Learner.learn_many
+
+    def sloppy(self, motor, sensor):
+        est = real(self, motor, sensor)
+        est.surprise[:1] += 1e-3 * (len(motor) % 7)  # depends on the batch size
+        return est
+
+    monkeypatch.setattr(learner_mod.Learner, "learn_many", sloppy)
+    with pytest.raises(AssertionError, match="surprise"):
+        check_learner(LearnerConfig(**SHORT, k=3), *stream())
