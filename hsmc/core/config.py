@@ -74,7 +74,8 @@ class LearnerConfig:
     warmup: int = _spec(1000, "samples before the first prototypes", Interval(Integral, 1, None))
     block: int = _spec(100, "prototype update period, samples", Interval(Integral, 1, None))
     window: int = _spec(30000, "transitions kept for the graphs", Interval(Integral, 1, None))
-    first_recluster: int = _spec(3000, "transitions before the first partition",
+    first_recluster: int = _spec(1000, "transitions before the first partition (then at "
+                                 "2x, 4x, ... up to recluster_every)",
                                  Interval(Integral, 1, None))
     recluster_every: int = _spec(10000, "transitions between re-clusterings (doubles while "
                                  "stable, up to window)", Interval(Integral, 1, None))
@@ -89,8 +90,8 @@ class LearnerConfig:
     meta_threshold: float = _spec(2.0, "lift above which contexts join a meta-state",
                                   Interval(Real, 0, None))
     em_iter: int = _spec(10, "EM iterations of the final fit", Interval(Integral, 1, None))
-    trans_prior: float = _spec(2.0, "prior weight of a context's transition rows",
-                               Interval(Real, 0, None, closed="neither"))
+    trans_prior: float = _spec(100.0, "prior weight (counts) of a transition row's back-off "
+                               "to its neighbours' rows", Interval(Real, 0, None, closed="neither"))
     entry_prior: float = _spec(2.0, "prior weight of a context's entry distribution",
                                Interval(Real, 0, None, closed="neither"))
     seed: int = _spec(0, "random seed (k-means++ seeding, spectral step)",
@@ -101,6 +102,18 @@ class LearnerConfig:
                             "choosing k", _Bool())
     min_share: float = _spec(0.01, "contexts with a smaller share of the window are pruned",
                              Interval(Real, 0, 1, closed="left"))
+    neighbours: int = _spec(16, "nearest prototypes whose pooled rows a state's transition "
+                            "row backs off to (0: off)", Interval(Integral, 0, None))
+    change_threshold: float = _spec(64.0, "CUSUM of surprise above expectation (bits) that "
+                                    "triggers an early re-clustering (0: off)",
+                                    Interval(Real, 0, None))
+    change_slack: float = _spec(0.5, "bits per transition of surprise above expectation "
+                                "tolerated by the change detector", Interval(Real, 0, None))
+    change_delay: int = _spec(500, "transitions from a detected change to its re-clustering "
+                              "(>= block)", Interval(Integral, 1, None))
+    novelty: float = _spec(6.0, "a sample this many typical distances from every prototype "
+                           "moves the least-used prototype there (0: off)",
+                           Interval(Real, 0, None))
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -111,6 +124,9 @@ class LearnerConfig:
         if self.window < self.first_recluster:
             raise ValueError(f"window must be >= first_recluster ({self.first_recluster}), "
                              f"got {self.window}")
+        if self.change_delay < self.block:
+            raise ValueError(f"change_delay must be >= block ({self.block}), "
+                             f"got {self.change_delay}")
         if self.k is not None and self.k > self.k_max:
             raise ValueError(f"k must be <= k_max ({self.k_max}), got {self.k}")
         if self.k is None and self.k_max < 2:

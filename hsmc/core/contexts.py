@@ -4,7 +4,12 @@ A context is a Markov chain over prototype states. The stream is modelled as a s
 switching process: at each (duplicate-free) transition the agent stays in its context
 with probability 1 - s and moves by that context's P(next | current), or with
 probability s the world switches and the new state is drawn from the new context's
-occupancy. The spectral partition only seeds the models; EM over the window then
+occupancy. A row of P(next | current, c) is sparse (a few hundred counts over as many
+next states), so it backs off to the pooled rows of the current state's nearest
+prototypes in the same context: the shape of a step is shared by neighbouring states.
+Without that back-off, splitting one manifold into pieces predicts better only because
+each piece's occupancy is a better prior than the whole one, and the held-out score
+would prefer contexts that are not there. The spectral partition only seeds the models; EM over the window then
 explains the cross-context transitions at every switch by the switch term, instead of
 letting them pollute the contexts (the reason the paper's partition caps its accuracy).
 """
@@ -60,6 +65,23 @@ def _entry(occ, glob, entry_prior):
     return (occ + entry_prior * glob[:, None]) / (occ.sum(0) + entry_prior)
 
 
+def neighbour_matrix(neighbours: np.ndarray | None, n_states: int):
+    """Sparse (P, P) indicator of each state's nearest prototypes (None: no pooling)."""
+    if neighbours is None or neighbours.size == 0:
+        return None
+    import scipy.sparse as sp
+
+    rows = np.repeat(np.arange(n_states), neighbours.shape[1])
+    return sp.csr_matrix((np.ones(rows.size), (rows, neighbours.ravel())),
+                         shape=(n_states, n_states))
+
+
+def _pooled(counts: np.ndarray, nb) -> np.ndarray:
+    """Counts (P, P, k) pooled over each row's neighbours: sum over m in N(i) of C[m]."""
+    p, _, k = counts.shape
+    return np.asarray(nb @ counts.reshape(p, p * k)).reshape(p, p, k)
+
+
 def _backoff(entry):
     """Row i of the back-off: entry without i itself (the sequence has no self-moves)."""
     p, k = entry.shape
@@ -81,17 +103,25 @@ def estimate_models(
     weights: np.ndarray,
     trans_prior: float,
     entry_prior: float,
+    neighbours: np.ndarray | None = None,
+    nb_prior: float = 2.0,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
     ``stay_resp[t, c]``: weight of transition t as a within-c move; ``occ_resp[t, c]``:
     weight of state cur[t] being in c. Rows back off to the context's occupancy, which
-    backs off to the global occupancy, so sparse early windows stay well defined.
+    backs off to the global occupancy, so sparse early windows stay well defined. With
+    ``neighbours`` (P, m) rows first back off to their neighbours' pooled rows.
     """
     counts, occ, glob = _counts(prev, cur, stay_resp, occ_resp, n_states)
     entry = _entry(occ, glob, entry_prior)
     rows = counts.sum(axis=1, keepdims=True)
-    trans = (counts + trans_prior * _backoff(entry)) / (rows + trans_prior)
+    back = _backoff(entry)
+    nb = neighbour_matrix(neighbours, n_states)
+    if nb is not None:
+        pooled = _pooled(counts, nb)
+        back = (pooled + nb_prior * back) / (pooled.sum(axis=1, keepdims=True) + nb_prior)
+    trans = (counts + trans_prior * back) / (rows + trans_prior)
     w = np.asarray(weights, dtype=float)
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch))
 
@@ -100,7 +130,8 @@ class _Index:
     """Sparse indicators grouping a window's transitions by (prev, cur) pair, by prev and
     by cur: each leave-one-out count is then one sparse product per EM iteration."""
 
-    def __init__(self, prev: np.ndarray, cur: np.ndarray, n_states: int) -> None:
+    def __init__(self, prev: np.ndarray, cur: np.ndarray, n_states: int,
+                 neighbours: np.ndarray | None = None) -> None:
         import scipy.sparse as sp
 
         n = len(cur)
@@ -114,10 +145,25 @@ class _Index:
         self.prev, self.cur = prev, cur
         glob = np.bincount(cur, minlength=n_states).astype(float) + 1.0
         self.glob = glob / glob.sum()
+        self.n_states = n_states
+        self.nb = neighbour_matrix(neighbours, n_states)
+        if self.nb is not None:  # flat (prev, cur) cell of each pair, for pooled counts
+            self.pair_cell = np.zeros(m, dtype=np.int64)
+            self.pair_cell[self.pair] = prev * n_states + cur
+
+    def pooled_factor(self, pair_sum: np.ndarray, back: np.ndarray, nb_prior: float):
+        """Back-off (T, k) through the neighbours' pooled rows. Transition t sits in row
+        prev[t], which is not its own neighbour, so pooling needs no leave-one-out."""
+        p, k = self.n_states, pair_sum.shape[1]
+        counts = np.zeros((p * p, k))
+        counts[self.pair_cell] = pair_sum
+        pooled = _pooled(counts.reshape(p, p, k), self.nb)
+        return ((pooled[self.prev, self.cur] + nb_prior * back)
+                / (pooled.sum(axis=1)[self.prev] + nb_prior))
 
 
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
-                trans_prior, entry_prior, index: _Index | None = None):
+                trans_prior, entry_prior, index: _Index | None = None, nb_prior: float = 2.0):
     """Stay/switch factors of each transition under models estimated from all the
     OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
     transition only if the rest of its data predicts it, which also makes the
@@ -135,6 +181,8 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     entry_j = (o_j + entry_prior * glob[cur][:, None]) / (o_tot + entry_prior)
     entry_i = (occ[prev] + entry_prior * glob[prev][:, None]) / (occ_tot + entry_prior)
     back = entry_j / np.maximum(1.0 - entry_i, 1e-12)
+    if ix.nb is not None:
+        back = ix.pooled_factor(pair_sum, back, nb_prior)
     trans = (np.maximum(n_ij, 0.0) + trans_prior * back) / (np.maximum(n_i, 0.0) + trans_prior)
     w = np.asarray(weights, dtype=float)
     w = w / w.sum()
@@ -173,6 +221,7 @@ def fit_models(
     trans_prior: float = 1.0,
     entry_prior: float = 1.0,
     tol: float = 1e-4,
+    neighbours: np.ndarray | None = None,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -189,7 +238,7 @@ def fit_models(
     priors = {"trans_prior": trans_prior, "entry_prior": entry_prior}
     ll_old = -np.inf
     ll = -np.inf
-    index = _Index(prev, cur, n_states)
+    index = _Index(prev, cur, n_states, neighbours)
     for _ in range(n_iter):
         stay, sw = loo_factors(
             prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
@@ -206,6 +255,7 @@ def fit_models(
             break
         ll_old = ll
     models = estimate_models(
-        prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights, **priors
+        prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
+        neighbours=neighbours, **priors
     )
     return models, occ, ll

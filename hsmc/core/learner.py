@@ -58,7 +58,7 @@ class Learner:
             cfg = cfg.replace(**overrides)
         self.config = cfg
         self.executor = executor or InlineExecutor()
-        self.protos = Prototypes(cfg.n_prototypes, seed=cfg.seed)
+        self.protos = self._new_prototypes()
         self.window = TransitionWindow(cfg.window + 1)
         self.dims: tuple[int, int] | None = None
         self.n_samples = 0
@@ -78,6 +78,8 @@ class Learner:
         self.next_trigger = cfg.first_recluster
         self.interval = cfg.recluster_every
         self.pending: dict[str, Any] | None = None
+        self.cusum = 0.0  # excess surprise accumulated since the partition took effect
+        self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ public API
@@ -165,17 +167,17 @@ class Learner:
         start = self._current_view()
         j = 0
         while j < len(mv):
-            if self.n_transitions >= self.next_trigger:
-                self._trigger()
             if self.pending and self.n_transitions >= self.pending["apply_at"]:
                 self._apply()
+            if self.n_transitions >= self.next_trigger and not self.pending:
+                self._trigger()
             stop = len(mv)
-            for limit in (self.next_trigger, self.pending["apply_at"] if self.pending else None):
-                if limit is not None:
-                    stop = min(stop, j + max(limit - self.n_transitions, 1))
+            limit = self.pending["apply_at"] if self.pending else self.next_trigger
+            stop = min(stop, j + max(limit - self.n_transitions, 1))
             seg = mv[j:stop]
             p, c = prevs[seg], states[seg]
             post, lp, ctx = self._filter(p, c)
+            self._watch(lp)
             posts.append((self.level_ids[0], post))
             bits[j:stop] = -lp - np.log2(1.0 - p_dup)
             vers[j:stop] = self.version
@@ -194,7 +196,10 @@ class Learner:
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
-        self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
+        moved = self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
+        if moved:
+            self._events.append({"kind": "new_states", "sample": self.n_samples,
+                                 "states": moved})
         self._block_x, self._block_s = [], []
         self.p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
         if self.partition is None:
@@ -209,6 +214,29 @@ class Learner:
             return np.zeros((len(cur), 0)), lp, np.full((len(cur), self.n_levels), -1)
         post, lp, self.alpha = track(self.partition.models, self.alpha, prev, cur)
         return post, lp, self._contexts_of(post.argmax(1))
+
+    def _watch(self, lp: np.ndarray) -> None:
+        """Change detection: a one-sided CUSUM of the surprise above what the partition
+        expects of its own data (its leave-one-out predictive log-likelihood). Crossing
+        ``change_threshold`` bits schedules a re-clustering ``change_delay`` transitions
+        later (at a fixed transition count, so batching cannot move it) and resets the
+        re-clustering interval: the world no longer looks like the contexts in effect."""
+        cfg = self.config
+        if self.partition is None or self.pending or not cfg.change_threshold or not len(lp):
+            return
+        walk = self.cusum + np.cumsum(-lp - self.expect - cfg.change_slack)
+        level = walk - np.minimum(np.minimum.accumulate(walk), 0.0)
+        hit = np.flatnonzero(level > cfg.change_threshold)
+        if not len(hit):
+            self.cusum = float(level[-1])
+            return
+        at = self.n_transitions + int(hit[0]) + 1
+        self.cusum = 0.0
+        self.interval = cfg.recluster_every
+        if at + cfg.change_delay < self.next_trigger:
+            self.next_trigger = at + cfg.change_delay
+            self._events.append({"kind": "change_detected", "sample": self.n_samples,
+                                 "transition": at, "recluster_at": self.next_trigger})
 
     def _contexts_of(self, local: np.ndarray) -> np.ndarray:
         out = np.empty((len(local), self.n_levels), dtype=np.int64)
@@ -238,11 +266,13 @@ class Learner:
         states, labels = self.window.ordered()
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
+        nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config, k_hint, prev_models)
-        self.pending = {"apply_at": self.n_transitions + self.config.apply_delay,
+                                      self.config, k_hint, prev_models, nbrs)
+        delay = min(self.config.apply_delay, max(self.n_transitions // 4, 1))
+        self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
-                        "states": states, "k_hint": k_hint}
+                        "states": states, "k_hint": k_hint, "neighbours": nbrs}
         self.next_trigger = self.n_transitions + self.interval
 
     def _apply(self) -> None:
@@ -252,7 +282,10 @@ class Learner:
         cfg = self.config
         # re-cluster less often while nothing changes; every transition is still seen
         self.interval = min(2 * self.interval, cfg.window) if stable else cfg.recluster_every
-        self.next_trigger = pend["trigger"] + self.interval
+        step = self.interval
+        if pend["trigger"] < cfg.recluster_every:  # early in a stream: at 2x, 4x, 8x ...
+            step = min(pend["trigger"], self.interval)
+        self.next_trigger = pend["trigger"] + step
 
     def _install(self, part: Partition, old_labels: np.ndarray) -> bool:
         """Put a partition in effect; True if its level-1 contexts are the previous ones."""
@@ -271,6 +304,8 @@ class Learner:
             events.append((lv + 1, new_l, ret_l))
         self.partition = part
         self.tables = tables
+        self.cusum = 0.0
+        self.expect = -float(part.info.get("loglik", 0.0)) / np.log(2.0)
         level_ids = self.level_ids
         self.version += 1
         self._events.append({
@@ -341,6 +376,11 @@ class Learner:
         return self.partition.models if self.partition else None
 
     # ------------------------------------------------------------------ state
+    def _new_prototypes(self) -> Prototypes:
+        cfg = self.config
+        return Prototypes(cfg.n_prototypes, seed=cfg.seed, novelty=cfg.novelty,
+                          scale_decay=1.0 - cfg.block / cfg.window)
+
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
 
@@ -355,6 +395,7 @@ class Learner:
             "n_duplicates": self.n_duplicates, "last_state": self.last_state,
             "version": self.version, "next_trigger": self.next_trigger,
             "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
+            "cusum": self.cusum, "expect": self.expect,
             "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
         }
         if self.protos.ready:
@@ -390,6 +431,8 @@ class Learner:
         if self.pending is not None:
             pend = self.pending
             a["pending.states"], a["pending.labels"] = pend["states"], pend["labels"]
+            if pend["neighbours"] is not None:
+                a["pending.neighbours"] = pend["neighbours"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
                                "k_hint": pend["k_hint"]}
         a = {k: np.array(v, copy=True) for k, v in a.items()}
@@ -408,12 +451,13 @@ class Learner:
         n = cfg.n_prototypes
         self.dims = tuple(meta["dims"]) if meta["dims"] else None
         for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
-                    "next_trigger", "p_dup", "interval"):
+                    "next_trigger", "p_dup", "interval", "cusum", "expect"):
             setattr(self, key, meta[key])
         self._events = copy.deepcopy(meta["events"])
-        self.protos = Prototypes(n, seed=cfg.seed)
+        self.protos = self._new_prototypes()
         if "protos.centers" in a:
-            self.protos.load_state({k: a[f"protos.{k}"] for k in ("centers", "counts", "stat")})
+            keys = ("centers", "counts", "usage", "stat", "growth")
+            self.protos.load_state({k: a[f"protos.{k}"] for k in keys})
         self._warm = [np.array(a["warm"])] if a["warm"].size else []
         self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
         self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
@@ -444,8 +488,10 @@ class Learner:
         if pend is not None:
             states = a["pending.states"].astype(np.int64)
             prev = self.partition.models if self.partition is not None else None
-            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev)
-            self.pending = {**pend, "future": future, "states": states,
+            nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
+                    else None)
+            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev, nbrs)
+            self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod

@@ -2,9 +2,14 @@
 
 A short warm-up collects samples for the feature scale and a k-means++ seeding; after
 that each prototype moves towards the samples it wins (mini-batch k-means with a
-capped count, so prototypes keep tracking slow drift). Updates are applied only at fixed
-global sample indices (every ``block`` samples), so a sample's state never depends on
-how the caller batched the stream.
+capped count, so prototypes keep tracking slow drift). The vocabulary follows the world:
+a sample far from every prototype (``novelty`` times the warm-up's typical distance) is a
+region never seen before, and the least-used prototype (decayed win counts) moves there,
+so a wall that appears later gets states of its own instead of borrowing its
+neighbours'. The feature scale is a decayed mean and variance, so it follows recent
+data rather than all of history. Updates are applied only at fixed global sample
+indices (every ``block`` samples), so a sample's state never depends on how the caller
+batched the stream.
 """
 
 from __future__ import annotations
@@ -27,10 +32,19 @@ def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) ->
 class Prototypes:
     """Prototype states in raw coordinates, with a running feature scale."""
 
-    def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0) -> None:
+    def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0,
+                 novelty: float = 6.0, decay: float = 0.99, max_new: int = 4,
+                 scale_decay: float = 1.0) -> None:
         self.n = int(n)
         self.count_cap = float(count_cap)
         self.seed = int(seed)
+        self.novelty = float(novelty)  # x typical distance; 0 disables new prototypes
+        self.decay = float(decay)  # per block, of the usage counts
+        self.max_new = int(max_new)  # prototypes moved per block at most
+        self.scale_decay = float(scale_decay)  # per block, of the scale statistics
+        self.usage = np.zeros(self.n)
+        self.typical = 0.0  # median sample-to-prototype distance at warm-up (scaled)
+        self.moved = 0  # prototypes moved to novel regions so far
         self.centers: np.ndarray | None = None  # (n, d) raw coordinates
         self.counts = np.zeros(self.n)
         self.mean: np.ndarray | None = None
@@ -60,8 +74,10 @@ class Prototypes:
             cent = np.vstack([cent, cent[np.arange(self.n - k) % k]])
         self.centers = cent * self.scale + self.mean
         self.counts = np.bincount(lab, minlength=self.n).astype(float)[: self.n] + 1.0
+        self.usage = self.counts.copy()
         self._scaled = cent
         self._sq = (cent * cent).sum(1)
+        self.typical = float(np.median(np.sqrt(((z - cent[lab]) ** 2).sum(1)))) or 1e-6
 
     def _refresh_scale(self) -> None:
         mean = self._stat_sum / self._stat_n
@@ -76,8 +92,18 @@ class Prototypes:
         """Nearest prototype of each raw sample, with the current scale."""
         return nearest((x - self.mean) / self.scale, self._scaled, self._sq)
 
-    def update(self, x: np.ndarray, states: np.ndarray) -> None:
-        """Apply one block of mini-batch k-means updates and refresh the scale."""
+    def neighbours(self, m: int) -> np.ndarray:
+        """(n, m) the m nearest other prototypes of each, in scaled coordinates (ties by
+        index): whose transition rows a prototype's row can borrow from."""
+        m = min(int(m), self.n - 1)
+        z = self._scaled
+        d = self._sq[:, None] + self._sq[None, :] - 2.0 * (z @ z.T)
+        np.fill_diagonal(d, np.inf)
+        return np.argsort(d, axis=1, kind="stable")[:, :m].astype(np.int64)
+
+    def update(self, x: np.ndarray, states: np.ndarray) -> list[int]:
+        """Apply one block of mini-batch k-means updates, move prototypes to novel
+        regions, and refresh the scale. Returns the prototypes that were moved."""
         m = np.bincount(states, minlength=self.n).astype(float)
         sums = np.stack([np.bincount(states, x[:, j], minlength=self.n)
                          for j in range(x.shape[1])], axis=1)
@@ -85,21 +111,56 @@ class Prototypes:
         won = m > 0
         step = (sums[won] - m[won, None] * self.centers[won]) / self.counts[won, None]
         self.centers[won] += step
-        self._stat_n += len(x)
-        self._stat_sum = self._stat_sum + x.sum(0)
-        self._stat_sq = self._stat_sq + (x * x).sum(0)
+        self.usage = self.usage * self.decay + m
+        moved = self._grow(x, states, won) if self.novelty > 0 else []
+        g = self.scale_decay
+        self._stat_n = g * self._stat_n + len(x)
+        self._stat_sum = g * self._stat_sum + x.sum(0)
+        self._stat_sq = g * self._stat_sq + (x * x).sum(0)
         self._refresh_scale()
+        return moved
+
+    def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> list[int]:
+        """Move the least-used prototypes (not won in this block) onto the block's novel
+        samples, farthest first; each moved prototype covers the samples near it."""
+        z = (x - self.mean) / self.scale
+        dist = np.sqrt(np.maximum(((z - self._scaled[states]) ** 2).sum(1), 0.0))
+        limit = self.novelty * self.typical
+        novel = dist > limit
+        if not novel.any():
+            return []
+        spare = np.flatnonzero(~won)
+        spare = spare[np.argsort(self.usage[spare], kind="stable")][: self.max_new]
+        moved: list[int] = []
+        far = dist.copy()
+        for j in spare:
+            i = int(np.argmax(np.where(novel, far, -1.0)))
+            if not novel[i]:
+                break
+            self.centers[j] = x[i]
+            self.counts[j] = 1.0
+            self.usage[j] = 1.0
+            moved.append(int(j))
+            far = np.minimum(far, np.sqrt(((z - z[i]) ** 2).sum(1)))
+            novel &= far > limit
+        self.moved += len(moved)
+        return moved
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {
             "centers": self.centers,
             "counts": self.counts,
+            "usage": self.usage,
             "stat": np.concatenate([[self._stat_n], self._stat_sum, self._stat_sq]),
+            "growth": np.array([self.typical, self.moved], dtype=float),
         }
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
         self.centers = np.array(d["centers"], dtype=float)
         self.counts = np.array(d["counts"], dtype=float)
+        self.usage = np.array(d["usage"], dtype=float)
+        self.typical, moved = (float(v) for v in np.asarray(d["growth"], dtype=float))
+        self.moved = int(moved)
         stat = np.asarray(d["stat"], dtype=float)
         dim = (len(stat) - 1) // 2
         self._stat_n, self._stat_sum, self._stat_sq = stat[0], stat[1 : 1 + dim], stat[1 + dim :]

@@ -35,7 +35,8 @@ class Partition:
     info: dict = field(default_factory=dict)
 
 
-def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = None):
+def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = None,
+         nbrs: np.ndarray | None = None):
     return fit_models(
         prev,
         cur,
@@ -44,6 +45,7 @@ def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = Non
         n_iter=n_iter or p.em_iter,
         trans_prior=p.trans_prior,
         entry_prior=p.entry_prior,
+        neighbours=nbrs,
     )
 
 
@@ -54,21 +56,35 @@ def _dense(labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _heldout(states, labels, n_states, p: LearnerConfig) -> np.ndarray:
-    """Per-transition log-likelihood of the last quarter of the window under models
-    fitted (seeded by ``labels`` of the first three quarters' transitions) on the first
-    three quarters: contexts are judged by how well they predict."""
-    cut = int(len(states) * 0.75)
-    labels = _dense(labels[: cut - 1])
+def _folds(n: int, n_blocks: int = 8) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Split transitions 0..n-1 into training indices and two held-out spans (blocks 3 and
+    7 of 8): held-out data from the middle and the end of the window, so a window that
+    spans a change of the world is judged on both sides of it."""
+    edges = np.linspace(0, n, n_blocks + 1).astype(int)
+    test = [(edges[3], edges[4]), (edges[7], edges[8])]
+    keep = np.ones(n, dtype=bool)
+    for a, b in test:
+        keep[a:b] = False
+    return np.flatnonzero(keep), test
+
+
+def _heldout(states, labels, n_states, p: LearnerConfig, nbrs=None) -> np.ndarray:
+    """Per-transition log-likelihood of held-out quarters of the window (see
+    :func:`_folds`) under models fitted on the rest, seeded by ``labels`` of the training
+    transitions: contexts are judged by how well they predict."""
+    prev, cur = states[:-1], states[1:]
+    train, test = _folds(len(cur))
+    labels = _dense(labels[train])
     if labels.max() < 0:
-        return np.full(len(states) - cut, -np.inf)
-    models, _, _ = _fit(
-        states[: cut - 1], states[1:cut], labels, n_states, p, n_iter=p.em_iter_search
-    )
-    stay, sw = models.factors(states[cut - 1 : -1], states[cut:])
+        return np.full(len(cur) - len(train), -np.inf)
+    models, _, _ = _fit(prev[train], cur[train], labels, n_states, p, n_iter=p.em_iter_search,
+                        nbrs=nbrs)
     k = models.n_contexts
-    _, logz = forward(stay, sw, np.full(k, 1.0 / k))
-    return logz
+    out = []
+    for a, b in test:
+        stay, sw = models.factors(prev[a:b], cur[a:b])
+        out.append(forward(stay, sw, np.full(k, 1.0 / k))[1])
+    return np.concatenate(out)
 
 
 def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
@@ -77,7 +93,7 @@ def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
     return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
 
 
-def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig):
+def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig, nbrs=None):
     """Merge pairs of contexts that cover overlapping states when the merged model
     predicts the held-out quarter at least as well: a curve cut into two pieces by an
     unlucky seeding is one contingency (pooling its data then predicts better), while
@@ -93,11 +109,11 @@ def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig):
     )
     if not pairs:
         return labels, []
-    ref = _heldout(states, labels, n_states, p)
+    ref = _heldout(states, labels, n_states, p, nbrs)
     merged = []
     for a, b in pairs:
         trial = np.where(labels == b, a, labels)
-        score = _heldout(states, trial, n_states, p)
+        score = _heldout(states, trial, n_states, p, nbrs)
         if score.mean() >= ref.mean() and len(merged) < k - 1:
             labels, ref = trial, score
             merged.append((int(a), int(b)))
@@ -120,19 +136,20 @@ def _search_k(
         return float(logs[k].mean())
 
     if k_hint is None:
-        grid = {k for k in (2, 3, 4, 6, 8, 12, 16) if k <= k_max}
+        grid = {k for k in (1, 2, 3, 4, 6, 8, 12, 16) if k <= k_max}
     else:  # around the previous k, plus a coarse look lower to escape early over-splits
-        grid = {k for k in (2, 4, k_hint // 2, k_hint - 1, k_hint, k_hint + 1) if 2 <= k <= k_max}
+        grid = {k for k in (1, 2, 4, k_hint // 2, k_hint - 1, k_hint, k_hint + 1)
+                if 1 <= k <= k_max}
     best = max(sorted(grid), key=f)
     while True:
-        around = [k for k in (best - 1, best, best + 1) if 2 <= k <= k_max]
+        around = [k for k in (best - 1, best, best + 1) if 1 <= k <= k_max]
         nxt = max(around, key=f)
         if nxt == best:
             break
         best = nxt
     chosen = best
     if parsimony:
-        for k in range(best - 1, 1, -1):
+        for k in range(best - 1, 0, -1):
             f(k)
             if not _not_worse(logs[k], logs[best]):
                 break
@@ -146,12 +163,14 @@ def recluster(
     p: LearnerConfig,
     k_hint: int | None = None,
     prev_models: ContextModels | None = None,
+    neighbours: np.ndarray | None = None,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
     ``prev_models`` (the partition in effect) also seed a candidate: the old contexts
     re-fitted to the new window. It wins when it predicts the held-out quarter better,
-    so a good solution is refined over time instead of being re-guessed from scratch."""
+    so a good solution is refined over time instead of being re-guessed from scratch.
+    ``neighbours`` (P, m): each state's nearest prototypes, for the rows' back-off."""
     prev, cur = states[:-1], states[1:]
     graph, node = transition_graph(states, n_states)
     emb = embed(graph, p.k_max + 1, seed=p.seed)
@@ -167,7 +186,7 @@ def recluster(
         k = p.k
     else:
         k, scores = _search_k(
-            lambda kk: _heldout(states, node_labels(kk)[node], n_states, p),
+            lambda kk: _heldout(states, node_labels(kk)[node], n_states, p, neighbours),
             k_hint,
             min(p.k_max, max(2, n_nodes - 1)),
             p.parsimony,
@@ -178,24 +197,27 @@ def recluster(
         labels[:] = 0
     if prev_models is not None and not p.k and prev_models.n_states == n_states:
         warm = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
-        fresh_score = _heldout(states, labels, n_states, p)
-        warm_score = _heldout(states, warm, n_states, p)
-        k_warm = int(warm.max()) + 1
-        better = (_not_worse(warm_score, fresh_score) if k_warm <= k
-                  else not _not_worse(fresh_score, warm_score))
+        fresh_score = _heldout(states, labels, n_states, p, neighbours)
+        warm_score = _heldout(states, warm, n_states, p, neighbours)
+        # the contexts in effect stay unless a fresh partition predicts clearly better
+        # (by more than one paired standard error): a near tie must not flip the model
+        better = _not_worse(warm_score, fresh_score)
         info["warm_start"] = bool(better)
         if better:
             labels = warm
-    models, gamma, ll = _fit(prev, cur, labels, n_states, p)
+    models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
     share = gamma.mean(0)
     keep = share >= p.min_share
     if not keep.all() and keep.any():  # prune contexts that explain almost nothing
-        models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p)
+        models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p,
+                                 nbrs=neighbours)
     if not p.k:
-        merged_labels, merges = _merge_clones(states, gamma, models.entry, n_states, p)
+        merged_labels, merges = _merge_clones(states, gamma, models.entry, n_states, p,
+                                              neighbours)
         info["merges"] = merges
         if merges:
-            models, gamma, ll = _fit(prev, cur, _dense(merged_labels), n_states, p)
+            models, gamma, ll = _fit(prev, cur, _dense(merged_labels), n_states, p,
+                                     nbrs=neighbours)
     labels = gamma.argmax(1)
     k = models.n_contexts
     maps = meta_levels(labels, k, p.n_levels, p.meta_threshold)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["WorldConfig", "WallWorld", "Chunk", "PRESETS", "preset"]
+__all__ = ["WorldConfig", "WallWorld", "Chunk", "PRESETS", "preset", "parse_phases"]
 
 DEG = np.pi / 180.0
 
@@ -36,6 +36,9 @@ class WorldConfig:
     rho_max: float = 6.0
     p_change: float = 0.1
     dt: float = 0.01
+    # schedule: (steps, active configuration indices) per phase; the last phase lasts
+    # forever. Empty: every configuration is active throughout.
+    phases: tuple[tuple[int, tuple[int, ...]], ...] = ()
 
     def __post_init__(self) -> None:
         lo, hi = self.motor_range
@@ -48,6 +51,24 @@ class WorldConfig:
                 raise ValueError("distance_range must be increasing")
         elif not self.distances or not self.angles:
             raise ValueError("a discrete world needs at least one distance and one angle")
+        if self.phases and self.continuous:
+            raise ValueError("phases need a discrete world (continuous=False)")
+        for steps, active in self.phases:
+            if int(steps) < 1 or not active:
+                raise ValueError("each phase needs steps >= 1 and at least one configuration")
+            bad = [c for c in active if not 0 <= int(c) < self.n_configs]
+            if bad:
+                raise ValueError(f"phase configuration {bad[0]} is not in 0..{self.n_configs - 1}")
+
+    def phase_starts(self) -> np.ndarray:
+        """First step of every phase after the first."""
+        return np.cumsum([int(s) for s, _ in self.phases])[:-1].astype(np.int64)
+
+    def active_sets(self) -> list[np.ndarray]:
+        """Active configuration indices of each phase (one set of all when no phases)."""
+        if not self.phases:
+            return [np.arange(self.n_configs)]
+        return [np.array(sorted({int(c) for c in a}), dtype=np.int64) for _, a in self.phases]
 
     @property
     def n_configs(self) -> int:
@@ -60,10 +81,37 @@ class WorldConfig:
         return np.column_stack([d.ravel(), a.ravel()])
 
 
+def parse_phases(text: str) -> tuple[tuple[int, tuple[int, ...]], ...]:
+    """``"40000:0,1,2;40000:0-4"`` -> ((40000, (0, 1, 2)), (40000, (0, 1, 2, 3, 4)))."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        steps, sep, active = part.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            idx: list[int] = []
+            for item in active.split(","):
+                a, dash, b = item.strip().partition("-")
+                idx.extend(range(int(a), int(b) + 1) if dash else [int(a)])
+            out.append((int(steps), tuple(idx)))
+        except ValueError:
+            raise ValueError(f"bad phase {part!r}: use STEPS:I,J,K-L (e.g. 40000:0-4)") from None
+    if not out:
+        raise ValueError("no phases given (e.g. '40000:0,1,2;40000:0-4')")
+    return tuple(out)
+
+
 PRESETS: dict[str, WorldConfig] = {
     "translate5": WorldConfig(),
     "translate-continuous": WorldConfig(continuous=True),
     "translate-rotate-3x2": WorldConfig(distances=(1.5, 2.0, 2.5), angles=(-20 * DEG, 20 * DEG)),
+    # open world: one and two walls, walls that appear, walls that leave and come back
+    "translate1": WorldConfig(distances=(2.0,)),
+    "translate2": WorldConfig(distances=(1.0, 1.5)),
+    "translate2-far": WorldConfig(distances=(1.0, 3.0)),
+    "translate5-appear": WorldConfig(phases=parse_phases("40000:0,1,2;40000:0-4")),
+    "translate5-return": WorldConfig(
+        distances=(1.0, 1.5, 2.0, 2.5), phases=parse_phases("30000:0,1;60000:2,3;30000:0,1")),
 }
 
 
@@ -126,7 +174,8 @@ class WallWorld:
             self._d = float(init.uniform(*cfg.distance_range))
             self._config = -1
         else:
-            self._config = int(init.integers(cfg.n_configs))
+            first = cfg.active_sets()[0]
+            self._config = int(first[init.integers(len(first))])
         self._seq = 0
 
     def step(self, n: int) -> Chunk:
@@ -153,7 +202,11 @@ class WallWorld:
             phi = np.zeros(n)
             config = np.full(n, -1, dtype=np.int64)
         else:
-            draws = self._rng_config.integers(cfg.n_configs, size=n)
+            seq0 = self._seq
+            if cfg.phases:  # a switch draws from the active set of its phase
+                change, draws = self._scheduled(change, seq0, n)
+            else:
+                draws = self._rng_config.integers(cfg.n_configs, size=n)
             idx = np.where(change, np.arange(n), -1)
             np.maximum.accumulate(idx, out=idx)
             config = np.where(idx >= 0, draws[np.maximum(idx, 0)], self._config).astype(np.int64)
@@ -174,3 +227,20 @@ class WallWorld:
             d=np.asarray(d, dtype=float),
             phi=np.asarray(phi, dtype=float),
         )
+
+    def _scheduled(self, change: np.ndarray, seq0: int, n: int):
+        """Switches and their draws under a phase schedule: the world switches at every
+        phase start (to a configuration of the new active set) and otherwise as usual."""
+        cfg = self.config
+        seq = seq0 + np.arange(n)
+        starts = cfg.phase_starts()
+        phase = np.searchsorted(starts, seq, side="right")
+        change = change | np.isin(seq, starts)
+        u = self._rng_config.random(n)
+        sets = cfg.active_sets()
+        sizes = np.array([len(a) for a in sets])
+        pick = np.minimum((u * sizes[phase]).astype(np.int64), sizes[phase] - 1)
+        table = np.full((len(sets), int(sizes.max())), -1, dtype=np.int64)
+        for i, a in enumerate(sets):
+            table[i, : len(a)] = a
+        return change, table[phase, pick]
