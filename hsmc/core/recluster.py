@@ -208,7 +208,7 @@ def recluster(
     models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
     share = gamma.mean(0)
     keep = share >= p.min_share
-    if not keep.all() and keep.any():  # prune contexts that explain almost nothing
+    if not p.k and not keep.all() and keep.any():  # prune contexts that explain ~nothing
         models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p,
                                  nbrs=neighbours)
     if not p.k:

@@ -13,7 +13,8 @@ import numpy as np
 
 from ..core.config import LearnerConfig
 from ..core.learner import Learner
-from ..sim.wall import PRESETS, WallWorld, preset
+from ..sim.wall import PRESETS, WallWorld, parse_phases, preset
+from . import openworld
 from .baseline import paper_labels, paper_states
 from .metrics import (
     adjusted_rand,
@@ -29,7 +30,8 @@ __all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
 METRICS = (
     "ari_level1", "ari_top", "bits_per_step", "marginal_bits_per_step",
     "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
-    "paper_ari_state", "paper_ari_transition", "samples_per_s",
+    "paper_ari_state", "paper_ari_transition", "samples_per_s", "largest_share",
+    "ari_last_phase", "ari_last_phase_10k", "detection_latency_max", "id_recall",
 )
 
 
@@ -37,11 +39,13 @@ METRICS = (
 class RunSpec:
     scenario: str
     seed: int
-    steps: int = 60000
+    steps: int | None = None  # None: the world's schedule, or 60 000 without one
     batch: int = 100
     k: int | None = None
     sigma_m: float | None = None
     baseline: bool = True
+    passes: int = 1  # the same stream fed this many times (scored on the last pass)
+    phases: str | None = None  # override the world's schedule ("40000:0,1,2;40000:0-4")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -55,43 +59,54 @@ def parse_seeds(text: str) -> list[int]:
 
 def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> dict:
     """One seeded run; metrics over its second half."""
-    over = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
+    over: dict = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
+    if spec.phases:
+        over["phases"] = parse_phases(spec.phases)
     world_cfg = preset(spec.scenario, **over)
-    chunk = WallWorld(world_cfg, seed=spec.seed).step(spec.steps)
+    steps = spec.steps or (sum(n for n, _ in world_cfg.phases) if world_cfg.phases else 60000)
+    chunk = WallWorld(world_cfg, seed=spec.seed).step(steps)
     cfg = learner_config or LearnerConfig()
     if spec.k is not None:
         cfg = cfg.replace(k=spec.k)
     learner = Learner(cfg)
+    motor = np.tile(chunk.motor, (spec.passes, 1))
+    sensor = np.tile(chunk.sensor, (spec.passes, 1))
+    total = len(motor)
     t0 = time.perf_counter()
-    parts = [learner.learn_many(chunk.motor[i : i + spec.batch], chunk.sensor[i : i + spec.batch])
-             for i in range(0, spec.steps, spec.batch)]
+    parts = [learner.learn_many(motor[i : i + spec.batch], sensor[i : i + spec.batch])
+             for i in range(0, total, spec.batch)]
     elapsed = time.perf_counter() - t0
-    ctx = np.vstack([p.contexts for p in parts])
-    states = np.concatenate([p.states for p in parts])
-    surprise = np.concatenate([p.surprise for p in parts])
-    half = spec.steps // 2
+    ctx = np.vstack([p.contexts for p in parts])[total - steps :]  # the last pass
+    states = np.concatenate([p.states for p in parts])[total - steps :]
+    surprise = np.concatenate([p.surprise for p in parts])[total - steps :]
+    half = steps // 2 if spec.passes == 1 else 0
     h = slice(half, None)
     continuous = world_cfg.continuous
     truth = distance_bins(chunk.d, world_cfg.distance_range) if continuous else chunk.config
     w0 = int(np.argmax(states >= 0))  # reference models learn from the same samples
     sw, tw = states[w0:], truth[w0:]
-    marginal, oracle = reference_bits(sw, tw, cfg.n_prototypes, half - w0)
+    ref_half = max(half - w0, steps // 2 - w0)
+    marginal, oracle = reference_bits(sw, tw, cfg.n_prototypes, ref_half)
+    nbrs = learner.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
     summary = learner.summary()
     run = {
-        "scenario": spec.scenario, "seed": spec.seed, "steps": spec.steps,
+        "scenario": spec.scenario, "seed": spec.seed, "steps": steps, "passes": spec.passes,
         "ari_level1": adjusted_rand(truth[h], ctx[h, 0]),
         "ari_top": adjusted_rand(truth[h], ctx[h, -1]),
         "contexts_found": [len(lv["contexts"]) for lv in summary["levels"]],
         "bits_per_step": float(np.mean(surprise[h])),
         "marginal_bits_per_step": marginal,
         "oracle_bits_per_step": oracle,
-        "filter_oracle_bits_per_step": filter_oracle_bits(sw, tw, cfg.n_prototypes, half - w0),
+        "filter_oracle_bits_per_step": filter_oracle_bits(
+            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.trans_prior,
+            entry_prior=cfg.entry_prior, neighbours=nbrs),
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
-        "samples_per_s": spec.steps / elapsed,
+        "samples_per_s": total / elapsed,
         "paper_ari_state": None, "paper_ari_transition": None,
     }
+    run.update(_open_world(truth, ctx[:, -1], world_cfg, h, continuous))
     if spec.baseline and not continuous:
         x = np.hstack([chunk.motor, chunk.sensor])
         s = paper_states(x, cfg.n_prototypes, seed=spec.seed)
@@ -100,6 +115,28 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         run["paper_ari_transition"] = adjusted_rand(
             truth[h], paper_labels(s, k, level="transition")[h])
     return run
+
+
+def _open_world(truth, top, world_cfg, h, continuous) -> dict:
+    """Accuracy over time, and for scheduled worlds the last phase, detection latency and
+    id recall (hsmc.evaluation.openworld)."""
+    out: dict = {"ari_curve": [round(v, 4) for v in openworld.ari_curve(truth, top)],
+                 "largest_share": openworld.largest_share(top[h]),
+                 "ari_last_phase": None, "ari_last_phase_10k": None,
+                 "detection_latency": None, "detection_latency_max": None, "id_recall": None}
+    if continuous or not world_cfg.phases:
+        return out
+    starts = [int(v) for v in world_cfg.phase_starts()]
+    last = starts[-1]
+    out["ari_last_phase"] = adjusted_rand(truth[last + 3000 :], top[last + 3000 :])
+    out["ari_last_phase_10k"] = adjusted_rand(truth[last + 10000 :], top[last + 10000 :])
+    lat = openworld.detection_latency(truth, top, start=1)
+    out["detection_latency"] = {str(c): v for c, v in lat.items()}
+    if lat:
+        out["detection_latency_max"] = (None if None in lat.values()
+                                        else float(max(lat.values())))
+    out["id_recall"] = openworld.id_recall(truth, top, starts)
+    return out
 
 
 def median(runs: list[dict]) -> dict:
@@ -113,7 +150,13 @@ def median(runs: list[dict]) -> dict:
 
 
 def evaluate(scenario: str, seeds: list[int], **kw) -> dict:
-    runs = [evaluate_run(RunSpec(scenario, s, **kw)) for s in seeds]
+    runs = []
+    for i, s in enumerate(seeds):
+        t0 = time.perf_counter()
+        runs.append(evaluate_run(RunSpec(scenario, s, **kw)))
+        print(f"hsmc eval: {scenario} seed {s} done ({i + 1}/{len(seeds)}, "
+              f"{time.perf_counter() - t0:.0f} s, ari_top {runs[-1]['ari_top']:.3f})",
+              file=sys.stderr, flush=True)
     return {"runs": runs, "median": median(runs)}
 
 
@@ -147,12 +190,18 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"hsmc eval: bad --seeds {args.seeds!r} (use 0-4 or 1,2,3)", file=sys.stderr)
         return 2
-    result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
-                      sigma_m=args.sigma_m, baseline=not args.no_baseline)
+    try:
+        result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
+                          sigma_m=args.sigma_m, baseline=not args.no_baseline,
+                          passes=args.passes, phases=args.phases)
+    except ValueError as exc:
+        print(f"hsmc eval: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{args.scenario} ({args.steps} steps, second half scored)")
+        scored = "last pass scored" if args.passes > 1 else "second half scored"
+        print(f"{args.scenario} ({result['runs'][0]['steps']} steps, {scored})")
         print(_table(result))
     return 0
 
@@ -161,7 +210,12 @@ def register(sub) -> None:
     p = sub.add_parser("eval", help="score the learner on the simulator vs ground truth")
     p.add_argument("--scenario", choices=sorted(PRESETS), default="translate5")
     p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 1,3,5")
-    p.add_argument("--steps", type=int, default=60000)
+    p.add_argument("--steps", type=int, default=None,
+                   help="steps per pass (default: the scenario's schedule, else 60000)")
+    p.add_argument("--passes", type=int, default=1,
+                   help="feed the same stream N times; score the last pass")
+    p.add_argument("--phases", default=None,
+                   help="schedule of active configurations, e.g. '40000:0,1,2;40000:0-4'")
     p.add_argument("--k", type=int, default=None, help="fix the number of level-1 contexts")
     p.add_argument("--sigma-m", type=float, default=None, help="override the motor step")
     p.add_argument("--no-baseline", action="store_true", help="skip the paper's method")

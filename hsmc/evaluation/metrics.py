@@ -84,7 +84,8 @@ def reference_bits(states, config, n_states, half) -> tuple[float, float]:
             _model_bits(states, cfg, train, test, n_states))
 
 
-def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0):
+def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
+                       neighbours=None):
     """Bits per step over steps >= half of the learner's own model class (sticky
     switching filter) with per-context models estimated from the TRUE labels of the
     steps before half: the ceiling for a causal learner, which, unlike a model told the
@@ -103,7 +104,7 @@ def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_pr
     models = estimate_models(
         prev[: n_tr - 1], cur[: n_tr - 1], onehot * stay[:, None], onehot, n_states,
         switch=float(1.0 - stay.mean()), weights=onehot[~stay].sum(0) + 1.0,
-        trans_prior=trans_prior, entry_prior=entry_prior,
+        trans_prior=trans_prior, entry_prior=entry_prior, neighbours=neighbours,
     )
     _, lp, _ = track(models, np.full(k, 1.0 / k), prev[n_tr - 1 :], cur[n_tr - 1 :])
     p_dup = (half - n_tr + 1.0) / (half + 2.0)

@@ -1,6 +1,7 @@
 """LearnerConfig: the one configuration, validated field by field with the field's name,
 its allowed values and the bad value in the message; its fields reach the re-clustering."""
 
+import re
 import subprocess
 import sys
 from dataclasses import fields
@@ -16,7 +17,7 @@ from hsmc.sim import WallWorld, preset
 def test_defaults_are_what_runs():
     c = LearnerConfig()
     assert (c.n_prototypes, c.warmup, c.window, c.k, c.n_levels) == (150, 1000, 30000, None, 2)
-    assert (c.trans_prior, c.entry_prior, c.em_iter, c.em_iter_search) == (2.0, 2.0, 10, 5)
+    assert (c.trans_prior, c.entry_prior, c.em_iter, c.em_iter_search) == (100.0, 2.0, 10, 5)
     assert (c.parsimony, c.min_share) == (False, 0.01)
 
 
@@ -107,7 +108,7 @@ def test_learn_help_lists_the_fields_and_bad_values_are_one_line():
     assert out.returncode == 0
     for f in fields(LearnerConfig):
         assert f"  {f.name} " in out.stdout
-    assert "parsimony        false" in out.stdout
+    assert re.search(r"parsimony +false", out.stdout)
     bad = subprocess.run([sys.executable, "-m", "hsmc", "learn", "--set", "n_prototypes=abc",
                           "--input", "none.mcap"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr

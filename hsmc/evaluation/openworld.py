@@ -1,0 +1,109 @@
+"""Metrics for worlds that change: accuracy over time, how fast a new configuration gets
+a context of its own, and whether a returning configuration gets its old id back.
+
+All take the per-sample truth (configuration index, -1 unknown) and the per-sample
+context ids of one level (-1 before the first partition).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .metrics import adjusted_rand
+
+__all__ = ["ari_curve", "largest_share", "detection_latency", "id_recall", "first_seen"]
+
+
+def ari_curve(truth: np.ndarray, labels: np.ndarray, block: int = 2000) -> list[float]:
+    """ARI per block of ``block`` samples (a block with one true configuration scores 1.0
+    when it has one context, else 0.0)."""
+    out = []
+    for i in range(0, len(truth), block):
+        t, lab = truth[i : i + block], labels[i : i + block]
+        if len(np.unique(t)) == 1:
+            out.append(1.0 if len(np.unique(lab)) == 1 and lab[0] >= 0 else 0.0)
+        else:
+            out.append(adjusted_rand(t, lab))
+    return out
+
+
+def largest_share(labels: np.ndarray) -> float:
+    """Share of the samples held by the most frequent context."""
+    ok = labels[labels >= 0]
+    return float(np.bincount(ok - ok.min()).max() / len(labels)) if len(ok) else 0.0
+
+
+def first_seen(truth: np.ndarray) -> dict[int, int]:
+    """Sample index of each configuration's first appearance."""
+    vals, first = np.unique(truth, return_index=True)
+    return {int(v): int(f) for v, f in zip(vals, first, strict=True) if v >= 0}
+
+
+def _owns(truth, labels, c, lo, hi, purity=0.8):
+    """Does configuration c have a context of its own in samples [lo, hi)? Its most
+    frequent context there holds >= ``purity`` of its samples, and that context is the
+    most frequent one of no other configuration."""
+    t, lab = truth[lo:hi], labels[lo:hi]
+    mine = lab[t == c]
+    if len(mine) < 50 or (mine < 0).all():
+        return False
+    ids, n = np.unique(mine, return_counts=True)
+    best = ids[np.argmax(n)]
+    if best < 0 or n.max() < purity * len(mine):
+        return False
+    for o in np.unique(t):
+        if o == c or o < 0:
+            continue
+        other = lab[t == o]
+        oi, on = np.unique(other, return_counts=True)
+        if len(other) and oi[np.argmax(on)] == best:
+            return False
+    return True
+
+
+def detection_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
+                      step: int = 500, span: int = 2000) -> dict[int, int | None]:
+    """For each configuration first appearing at or after sample ``start``: samples from
+    its first appearance until, over a trailing span of ``span`` samples, it has a context
+    of its own (see :func:`_owns`), checked every ``step`` samples; None if never."""
+    out: dict[int, int | None] = {}
+    for c, t0 in first_seen(truth).items():
+        if t0 < start:
+            continue
+        out[c] = None
+        for end in range(t0 + step, len(truth) + 1, step):
+            if _owns(truth, labels, c, max(t0, end - span), end):
+                out[c] = end - t0
+                break
+    return out
+
+
+def id_recall(truth: np.ndarray, labels: np.ndarray, phase_starts: list[int],
+              settle: int = 3000) -> float | None:
+    """Share of configurations that are absent for at least one whole phase and then
+    return, whose most frequent id after the return (from ``settle`` samples on) equals
+    their most frequent id over the last phase they were seen in before. None if no
+    configuration returns."""
+    bounds = [0, *phase_starts, len(truth)]
+    phases = [truth[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    hits, total = 0, 0
+    for c in np.unique(truth[truth >= 0]):
+        present = [bool((p == c).any()) for p in phases]
+        for i in range(2, len(phases)):
+            if present[i] and not present[i - 1] and any(present[: i - 1]):
+                before = max(j for j in range(i - 1) if present[j])
+                a, b = bounds[before], bounds[before + 1]
+                old = _mode(labels[a:b][truth[a:b] == c])
+                lo = bounds[i] + settle
+                new = _mode(labels[lo : bounds[i + 1]][truth[lo : bounds[i + 1]] == c])
+                total += 1
+                hits += int(old is not None and old == new)
+    return hits / total if total else None
+
+
+def _mode(x: np.ndarray) -> int | None:
+    x = x[x >= 0]
+    if not len(x):
+        return None
+    ids, n = np.unique(x, return_counts=True)
+    return int(ids[np.argmax(n)])
