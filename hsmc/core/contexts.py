@@ -11,7 +11,8 @@ Without that back-off, splitting one manifold into pieces predicts better only b
 each piece's occupancy is a better prior than the whole one, and the held-out score
 would prefer contexts that are not there. The spectral partition only seeds the models;
 EM over the window then explains the cross-context transitions at every switch by the
-switch term, instead of letting them pollute the contexts (the reason the paper's partition caps its accuracy).
+switch term, instead of letting them pollute the contexts (the reason the paper's
+partition caps its accuracy).
 """
 
 from __future__ import annotations
