@@ -111,6 +111,8 @@ class LearnerConfig:
                                 "tolerated by the change detector", Interval(Real, 0, None))
     change_delay: int = _spec(500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))
+    memory: int = _spec(32, "contexts remembered after they leave the window, recognized "
+                        "when they return (0: off)", Interval(Integral, 0, None))
     novelty: float = _spec(6.0, "a sample this many typical distances from every prototype "
                            "moves the least-used prototype there (0: off)",
                            Interval(Real, 0, None))

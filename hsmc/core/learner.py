@@ -23,6 +23,7 @@ from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
 from .estimate import Estimate, assemble, concat, empty
+from .memory import ContextMemory, Signature, signature
 from .prototypes import Prototypes
 from .recluster import Partition, recluster
 from .spectral import Embedding
@@ -78,6 +79,8 @@ class Learner:
         self.next_trigger = cfg.first_recluster
         self.interval = cfg.recluster_every
         self.pending: dict[str, Any] | None = None
+        self.memory = ContextMemory(capacity=cfg.memory)  # contexts that left the window
+        self.signatures: dict[int, Signature] = {}  # of the contexts in effect, by id
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
         self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []
@@ -291,6 +294,8 @@ class Learner:
         """Put a partition in effect; True if its level-1 contexts are the previous ones."""
         k = part.models.n_contexts
         table, new, retired, overlap = match_ids(self.tables[0], old_labels, part.labels, k)
+        returned = self._remember(table, new, retired, part)
+        new = [i for i in new if i in set(table.ids.tolist())]
         self.alpha = remap_posterior(self.alpha, overlap) if len(self.alpha) else np.full(k, 1 / k)
         tables = [table]
         events = [(1, new, retired)]
@@ -313,6 +318,9 @@ class Learner:
             "version": self.version, "contexts": [len(i) for i in level_ids],
             "switch_rate": part.info.get("switch"),
         })
+        for old_id in returned:
+            self._events.append({"kind": "context_returned", "level": 1, "id": int(old_id),
+                                 "sample": self.n_samples, "version": self.version})
         for lv, new_ids, ret in events:
             for i in new_ids:
                 self._events.append({"kind": NEW_CONTEXT, "level": lv, "id": int(i),
@@ -320,7 +328,32 @@ class Learner:
             for i in ret:
                 self._events.append({"kind": RETIRED_CONTEXT, "level": lv, "id": int(i),
                                      "sample": self.n_samples, "version": self.version})
-        return self.version > 1 and not events[0][1] and not events[0][2]
+        return self.version > 1 and not events[0][1] and not events[0][2] and not returned
+
+    def _remember(self, table: IdTable, new: list[int], retired: list[int],
+                  part: Partition) -> list[int]:
+        """Context memory (:mod:`hsmc.core.memory`): retired contexts are stored with their
+        last signature; a new context that matches a stored one takes back its id (the
+        table is changed in place). Returns the ids that came back."""
+        if not self.config.memory:
+            return []
+        for cid in retired:
+            if cid in self.signatures:
+                self.memory.store(cid, self.signatures.pop(cid))
+        centers, scale = self.protos.centers, self.protos.scale
+        width = 3.0 * max(self.protos.typical, 1e-6)
+        sigs = {int(cid): signature(part.models.entry[:, j], centers)
+                for j, cid in enumerate(table.ids)}
+        back = []
+        for j, cid in enumerate(table.ids.tolist()):
+            if cid in new:
+                old = self.memory.recall(sigs[cid], scale, width)
+                if old is not None:
+                    table.ids[j] = old
+                    sigs[old] = sigs.pop(cid)
+                    back.append(old)
+        self.signatures = sigs
+        return back
 
     def _lift_ids(self, level1_ids: np.ndarray, lv: int) -> np.ndarray:
         """Level-lv ids of window transitions from their stored level-1 ids (under the
@@ -408,6 +441,11 @@ class Learner:
         for k, v in self.window.state_dict().items():
             a[f"window.{k}"] = v
         a["alpha"] = self.alpha
+        active = ContextMemory(capacity=len(self.signatures) + 1,
+                               ids=list(self.signatures), sigs=list(self.signatures.values()))
+        for name, mem in (("memory", self.memory), ("signatures", active)):
+            for k, v in mem.state_dict().items():
+                a[f"{name}.{k}"] = v
         if self.partition is None:
             a["marginal"] = self.marginal
         for i, t in enumerate(self.tables):
@@ -468,6 +506,12 @@ class Learner:
         if len(seq) > 1:
             np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
         self.alpha = a["alpha"].astype(float)
+        keys = ("ids", "points", "weights")
+        self.memory = ContextMemory(capacity=cfg.memory)
+        self.memory.load_state({k: a[f"memory.{k}"] for k in keys})
+        active = ContextMemory()
+        active.load_state({k: a[f"signatures.{k}"] for k in keys})
+        self.signatures = dict(zip(active.ids, active.sigs, strict=True))
         self.marginal = a["marginal"].astype(float) if "marginal" in a else np.zeros((n, n))
         self.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)
                        for i, nxt in enumerate(meta["next_ids"])]

@@ -56,12 +56,13 @@ def _dense(labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _folds(n: int, n_blocks: int = 8) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Split transitions 0..n-1 into training indices and two held-out spans (blocks 3 and
-    7 of 8): held-out data from the middle and the end of the window, so a window that
-    spans a change of the world is judged on both sides of it."""
-    edges = np.linspace(0, n, n_blocks + 1).astype(int)
-    test = [(edges[3], edges[4]), (edges[7], edges[8])]
+def _folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Training indices and held-out spans of transitions 0..n-1: every fourth chunk of
+    ``chunk`` transitions is held out. Interleaved, so data that is recent in the window
+    (a context that appeared since the last change) is in the training part and in the
+    held-out part alike, and a window that spans a change is judged on both sides of it."""
+    chunk = max(1, min(chunk, n // 8 or 1))
+    test = [(a, min(a + chunk, n)) for a in range(3 * chunk, n, 4 * chunk)]
     keep = np.ones(n, dtype=bool)
     for a, b in test:
         keep[a:b] = False

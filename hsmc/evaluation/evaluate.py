@@ -31,7 +31,8 @@ METRICS = (
     "ari_level1", "ari_top", "bits_per_step", "marginal_bits_per_step",
     "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
     "paper_ari_state", "paper_ari_transition", "samples_per_s", "largest_share",
-    "ari_last_phase", "ari_last_phase_10k", "detection_latency_max", "id_recall",
+    "ari_last_phase", "ari_last_phase_top", "ari_last_phase_10k", "detection_latency_max",
+    "id_recall",
 )
 
 
@@ -106,7 +107,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "samples_per_s": total / elapsed,
         "paper_ari_state": None, "paper_ari_transition": None,
     }
-    run.update(_open_world(truth, ctx[:, -1], world_cfg, h, continuous))
+    run.update(_open_world(truth, ctx, world_cfg, h, continuous))
     if spec.baseline and not continuous:
         x = np.hstack([chunk.motor, chunk.sensor])
         s = paper_states(x, cfg.n_prototypes, seed=spec.seed)
@@ -117,25 +118,29 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     return run
 
 
-def _open_world(truth, top, world_cfg, h, continuous) -> dict:
-    """Accuracy over time, and for scheduled worlds the last phase, detection latency and
-    id recall (hsmc.evaluation.openworld)."""
+def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
+    """Accuracy over time (top level), and for scheduled worlds the last phase (both
+    levels), detection latency and id recall (level 1: the contexts themselves; a level
+    above may rightly group the configurations of one phase). See
+    :mod:`hsmc.evaluation.openworld`."""
+    top, l1 = ctx[:, -1], ctx[:, 0]
     out: dict = {"ari_curve": [round(v, 4) for v in openworld.ari_curve(truth, top)],
                  "largest_share": openworld.largest_share(top[h]),
-                 "ari_last_phase": None, "ari_last_phase_10k": None,
+                 "ari_last_phase": None, "ari_last_phase_top": None, "ari_last_phase_10k": None,
                  "detection_latency": None, "detection_latency_max": None, "id_recall": None}
     if continuous or not world_cfg.phases:
         return out
     starts = [int(v) for v in world_cfg.phase_starts()]
-    last = starts[-1]
-    out["ari_last_phase"] = adjusted_rand(truth[last + 3000 :], top[last + 3000 :])
-    out["ari_last_phase_10k"] = adjusted_rand(truth[last + 10000 :], top[last + 10000 :])
-    lat = openworld.detection_latency(truth, top, start=1)
+    a, b = starts[-1] + 3000, starts[-1] + 10000
+    out["ari_last_phase"] = adjusted_rand(truth[a:], l1[a:])
+    out["ari_last_phase_top"] = adjusted_rand(truth[a:], top[a:])
+    out["ari_last_phase_10k"] = adjusted_rand(truth[b:], l1[b:])
+    lat = openworld.detection_latency(truth, l1, start=1)
     out["detection_latency"] = {str(c): v for c, v in lat.items()}
     if lat:
         out["detection_latency_max"] = (None if None in lat.values()
                                         else float(max(lat.values())))
-    out["id_recall"] = openworld.id_recall(truth, top, starts)
+    out["id_recall"] = openworld.id_recall(truth, l1, starts)
     return out
 
 

@@ -1,0 +1,95 @@
+"""Context memory: contexts that left the window, kept so the learner knows them again.
+
+A context is remembered by where it lives in the sensorimotor space: the raw coordinates
+of the prototypes that carry most of its occupancy, with their weights (its signature).
+Coordinates, not state indices, because prototypes move to new regions while a context
+is away. When a re-clustering brings a context that matches no current one, its
+signature is compared with the remembered ones (a normalized Gaussian-kernel overlap of
+the two weighted point sets, in the current feature scale); the best match above
+``threshold`` gives it back its old id. The memory is bounded: the context away the
+longest is forgotten first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Signature", "ContextMemory", "signature", "similarity"]
+
+N_POINTS = 32  # prototypes kept per signature
+
+
+@dataclass(frozen=True)
+class Signature:
+    points: np.ndarray  # (m, d) raw coordinates
+    weights: np.ndarray  # (m,) summing to 1
+
+
+def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) -> Signature:
+    """The heaviest ``n_points`` prototypes of one context's occupancy ``entry`` (P,)."""
+    top = np.argsort(-entry, kind="stable")[:n_points]
+    w = entry[top] / max(float(entry[top].sum()), 1e-300)
+    return Signature(np.array(centers[top], dtype=float), w)
+
+
+def _kernel(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
+    d2 = (((a.points[:, None, :] - b.points[None, :, :]) / scale) ** 2).sum(-1)
+    return float(a.weights @ np.exp(-d2 / (2.0 * width * width)) @ b.weights)
+
+
+def similarity(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
+    """Kernel overlap of two signatures, 1.0 for identical ones, ~0 for disjoint ones."""
+    ab = _kernel(a, b, scale, width)
+    return ab / max(np.sqrt(_kernel(a, a, scale, width) * _kernel(b, b, scale, width)), 1e-300)
+
+
+@dataclass
+class ContextMemory:
+    """Remembered level-1 contexts by public id, oldest first."""
+
+    capacity: int = 32
+    threshold: float = 0.5
+    ids: list[int] = field(default_factory=list)
+    sigs: list[Signature] = field(default_factory=list)
+
+    def store(self, cid: int, sig: Signature) -> None:
+        if cid in self.ids:
+            i = self.ids.index(cid)
+            del self.ids[i], self.sigs[i]
+        self.ids.append(int(cid))
+        self.sigs.append(sig)
+        while len(self.ids) > self.capacity:
+            del self.ids[0], self.sigs[0]
+
+    def recall(self, sig: Signature, scale: np.ndarray, width: float) -> int | None:
+        """The remembered id most similar to ``sig`` (removed from memory), if any is
+        similar enough."""
+        if not self.ids:
+            return None
+        sims = [similarity(sig, s, scale, width) for s in self.sigs]
+        best = int(np.argmax(sims))
+        if sims[best] < self.threshold:
+            return None
+        cid = self.ids[best]
+        del self.ids[best], self.sigs[best]
+        return cid
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        m = len(self.ids)
+        d = self.sigs[0].points.shape[1] if m else 0
+        pts = np.zeros((m, N_POINTS, d))
+        w = np.zeros((m, N_POINTS))
+        for i, s in enumerate(self.sigs):
+            pts[i, : len(s.weights)] = s.points
+            w[i, : len(s.weights)] = s.weights
+        return {"ids": np.array(self.ids, dtype=np.int64), "points": pts, "weights": w}
+
+    def load_state(self, d: dict[str, np.ndarray]) -> None:
+        ids = np.asarray(d["ids"], dtype=np.int64)
+        pts, w = np.asarray(d["points"], dtype=float), np.asarray(d["weights"], dtype=float)
+        if pts.ndim != 3 or w.shape != pts.shape[:2] or len(ids) != len(w):
+            raise ValueError("memory: ids, points and weights do not agree in shape")
+        self.ids = [int(i) for i in ids]
+        self.sigs = [Signature(p[wi > 0], wi[wi > 0]) for p, wi in zip(pts, w, strict=True)]
