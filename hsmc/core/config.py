@@ -109,7 +109,7 @@ class LearnerConfig:
                                     Interval(Real, 0, None))
     change_slack: float = _spec(0.5, "bits per transition of surprise above expectation "
                                 "tolerated by the change detector", Interval(Real, 0, None))
-    change_delay: int = _spec(500, "transitions from a detected change to its re-clustering "
+    change_delay: int = _spec(1500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))
     memory: int = _spec(32, "contexts remembered after they leave the window, recognized "
                         "when they return (0: off)", Interval(Integral, 0, None))

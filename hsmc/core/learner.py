@@ -82,6 +82,7 @@ class Learner:
         self.memory = ContextMemory(capacity=cfg.memory)  # contexts that left the window
         self.signatures: dict[int, Signature] = {}  # of the contexts in effect, by id
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
+        self.change_at = -1  # transition of the last detected change (-1: none pending)
         self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []
 
@@ -201,8 +202,7 @@ class Learner:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
         moved = self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
         if moved:
-            self._events.append({"kind": "new_states", "sample": self.n_samples,
-                                 "states": moved})
+            self._relocate(moved)
         self._block_x, self._block_s = [], []
         self.p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
         if self.partition is None:
@@ -217,6 +217,18 @@ class Learner:
             return np.zeros((len(cur), 0)), lp, np.full((len(cur), self.n_levels), -1)
         post, lp, self.alpha = track(self.partition.models, self.alpha, prev, cur)
         return post, lp, self._contexts_of(post.argmax(1))
+
+    def _relocate(self, moved: dict[int, int]) -> None:
+        """Prototypes moved to novel regions: their past occurrences in the window go to
+        the prototypes that now cover their old places, so the window's graphs keep
+        meaning what was seen."""
+        self.window.remap(moved)
+        seq = self.window.ordered()[0]
+        self.counts[:] = 0.0
+        if len(seq) > 1:
+            np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
+        self._events.append({"kind": "new_states", "sample": self.n_samples,
+                             "states": sorted(moved)})
 
     def _watch(self, lp: np.ndarray) -> None:
         """Change detection: a one-sided CUSUM of the surprise above what the partition
@@ -235,6 +247,7 @@ class Learner:
             return
         at = self.n_transitions + int(hit[0]) + 1
         self.cusum = 0.0
+        self.change_at = at
         self.interval = cfg.recluster_every
         if at + cfg.change_delay < self.next_trigger:
             self.next_trigger = at + cfg.change_delay
@@ -270,12 +283,15 @@ class Learner:
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
+        recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
+        self.change_at = -1
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config, k_hint, prev_models, nbrs)
+                                      self.config, k_hint, prev_models, nbrs, recent)
         delay = min(self.config.apply_delay, max(self.n_transitions // 4, 1))
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
-                        "states": states, "k_hint": k_hint, "neighbours": nbrs}
+                        "states": states, "k_hint": k_hint, "neighbours": nbrs,
+                        "recent": recent}
         self.next_trigger = self.n_transitions + self.interval
 
     def _apply(self) -> None:
@@ -428,7 +444,7 @@ class Learner:
             "n_duplicates": self.n_duplicates, "last_state": self.last_state,
             "version": self.version, "next_trigger": self.next_trigger,
             "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
-            "cusum": self.cusum, "expect": self.expect,
+            "cusum": self.cusum, "expect": self.expect, "change_at": self.change_at,
             "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
         }
         if self.protos.ready:
@@ -472,7 +488,7 @@ class Learner:
             if pend["neighbours"] is not None:
                 a["pending.neighbours"] = pend["neighbours"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
-                               "k_hint": pend["k_hint"]}
+                               "k_hint": pend["k_hint"], "recent": pend["recent"]}
         a = {k: np.array(v, copy=True) for k, v in a.items()}
         a["meta"] = copy.deepcopy(meta)
         return a
@@ -489,7 +505,7 @@ class Learner:
         n = cfg.n_prototypes
         self.dims = tuple(meta["dims"]) if meta["dims"] else None
         for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
-                    "next_trigger", "p_dup", "interval", "cusum", "expect"):
+                    "next_trigger", "p_dup", "interval", "cusum", "expect", "change_at"):
             setattr(self, key, meta[key])
         self._events = copy.deepcopy(meta["events"])
         self.protos = self._new_prototypes()
@@ -534,7 +550,8 @@ class Learner:
             prev = self.partition.models if self.partition is not None else None
             nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
                     else None)
-            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev, nbrs)
+            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev, nbrs,
+                                          pend["recent"])
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
                             "labels": a["pending.labels"].astype(np.int64)}
 

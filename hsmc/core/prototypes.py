@@ -101,9 +101,11 @@ class Prototypes:
         np.fill_diagonal(d, np.inf)
         return np.argsort(d, axis=1, kind="stable")[:, :m].astype(np.int64)
 
-    def update(self, x: np.ndarray, states: np.ndarray) -> list[int]:
+    def update(self, x: np.ndarray, states: np.ndarray) -> dict[int, int]:
         """Apply one block of mini-batch k-means updates, move prototypes to novel
-        regions, and refresh the scale. Returns the prototypes that were moved."""
+        regions, and refresh the scale. Returns {moved prototype: the prototype nearest
+        its old place}, so past occurrences of a moved state can be given to the state
+        that now covers that place."""
         m = np.bincount(states, minlength=self.n).astype(float)
         sums = np.stack([np.bincount(states, x[:, j], minlength=self.n)
                          for j in range(x.shape[1])], axis=1)
@@ -112,7 +114,7 @@ class Prototypes:
         step = (sums[won] - m[won, None] * self.centers[won]) / self.counts[won, None]
         self.centers[won] += step
         self.usage = self.usage * self.decay + m
-        moved = self._grow(x, states, won) if self.novelty > 0 else []
+        moved = self._grow(x, states, won) if self.novelty > 0 else {}
         g = self.scale_decay
         self._stat_n = g * self._stat_n + len(x)
         self._stat_sum = g * self._stat_sum + x.sum(0)
@@ -120,7 +122,7 @@ class Prototypes:
         self._refresh_scale()
         return moved
 
-    def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> list[int]:
+    def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> dict[int, int]:
         """Move the least-used prototypes (not won in this block) onto the block's novel
         samples, farthest first; each moved prototype covers the samples near it."""
         z = (x - self.mean) / self.scale
@@ -128,10 +130,11 @@ class Prototypes:
         limit = self.novelty * self.typical
         novel = dist > limit
         if not novel.any():
-            return []
+            return {}
         spare = np.flatnonzero(~won)
         spare = spare[np.argsort(self.usage[spare], kind="stable")][: self.max_new]
         moved: list[int] = []
+        old = self.centers.copy()
         far = dist.copy()
         for j in spare:
             i = int(np.argmax(np.where(novel, far, -1.0)))
@@ -144,7 +147,13 @@ class Prototypes:
             far = np.minimum(far, np.sqrt(((z - z[i]) ** 2).sum(1)))
             novel &= far > limit
         self.moved += len(moved)
-        return moved
+        if not moved:
+            return {}
+        stay = np.setdiff1d(np.arange(self.n), moved)
+        oz = (old[moved] - self.mean) / self.scale
+        sz = (self.centers[stay] - self.mean) / self.scale
+        near = stay[nearest(oz, sz)]
+        return {int(j): int(r) for j, r in zip(moved, near, strict=True)}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {

@@ -158,21 +158,10 @@ def _search_k(
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
-def recluster(
-    states: np.ndarray,
-    n_states: int,
-    p: LearnerConfig,
-    k_hint: int | None = None,
-    prev_models: ContextModels | None = None,
-    neighbours: np.ndarray | None = None,
-) -> Partition:
-    """Partition the window's duplicate-free state sequence ``states``.
-
-    ``prev_models`` (the partition in effect) also seed a candidate: the old contexts
-    re-fitted to the new window. It wins when it predicts the held-out quarter better,
-    so a good solution is refined over time instead of being re-guessed from scratch.
-    ``neighbours`` (P, m): each state's nearest prototypes, for the rows' back-off."""
-    prev, cur = states[:-1], states[1:]
+def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
+    """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
+    fixed or chosen by held-out prediction. Returns labels, k, the embedding, the graph,
+    each transition's node and the held-out scores of the k tried."""
     graph, node = transition_graph(states, n_states)
     emb = embed(graph, p.k_max + 1, seed=p.seed)
     n_nodes = len(emb.nodes)
@@ -182,20 +171,52 @@ def recluster(
         lab[emb.nodes] = njw_labels(emb.vectors, max(1, min(k, n_nodes)), seed=p.seed)
         return lab
 
-    info: dict = {"eigenvalues": emb.values.tolist()}
+    scores: dict[int, float] = {}
     if p.k:
         k = p.k
     else:
         k, scores = _search_k(
             lambda kk: _heldout(states, node_labels(kk)[node], n_states, p, neighbours),
-            k_hint,
-            min(p.k_max, max(2, n_nodes - 1)),
-            p.parsimony,
-        )
-        info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
+            k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony)
     labels = _dense(node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
+    return labels, k, emb, graph, node, scores
+
+
+def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours):
+    """The contexts in effect for the window, plus fresh contexts for its last ``recent``
+    transitions (those since a detected change), clustered on their own: a context that
+    appeared since the change is seeded from its own data instead of being outvoted by
+    the rest of the window. Clones of old contexts are merged back later."""
+    sub, *_ = _spectral_labels(states[-(recent + 1):], n_states, p, None, neighbours)
+    out = warm.copy()
+    out[-recent:] = int(warm.max()) + 1 + sub
+    return _dense(out)
+
+
+def recluster(
+    states: np.ndarray,
+    n_states: int,
+    p: LearnerConfig,
+    k_hint: int | None = None,
+    prev_models: ContextModels | None = None,
+    neighbours: np.ndarray | None = None,
+    recent: int | None = None,
+) -> Partition:
+    """Partition the window's duplicate-free state sequence ``states``.
+
+    ``prev_models`` (the partition in effect) also seed a candidate: the old contexts
+    re-fitted to the new window. It wins when it predicts the held-out quarter better,
+    so a good solution is refined over time instead of being re-guessed from scratch.
+    ``neighbours`` (P, m): each state's nearest prototypes, for the rows' back-off.
+    ``recent``: transitions since a detected change (at the end of the window)."""
+    prev, cur = states[:-1], states[1:]
+    labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
+                                                           neighbours)
+    info: dict = {"eigenvalues": emb.values.tolist()}
+    if scores:
+        info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
     if prev_models is not None and not p.k and prev_models.n_states == n_states:
         warm = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
         fresh_score = _heldout(states, labels, n_states, p, neighbours)
@@ -204,8 +225,14 @@ def recluster(
         # (by more than one paired standard error): a near tie must not flip the model
         better = _not_worse(warm_score, fresh_score)
         info["warm_start"] = bool(better)
-        if better:
-            labels = warm
+        best, best_score = (warm, warm_score) if better else (labels, fresh_score)
+        if recent and 200 <= recent < len(cur) // 2:
+            combo = _with_recent(warm, states, recent, n_states, p, neighbours)
+            combo_score = _heldout(states, combo, n_states, p, neighbours)
+            info["recent"] = bool(not _not_worse(best_score, combo_score))
+            if info["recent"]:
+                best = combo
+        labels = best
     models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
     share = gamma.mean(0)
     keep = share >= p.min_share

@@ -49,6 +49,21 @@ class TransitionWindow:
         idx = (self.total - have + np.arange(n)) % self.size
         return self.states[idx]
 
+    def remap(self, mapping: dict[int, int]) -> None:
+        """Rename states in the window (``old -> new``), e.g. a prototype that moved away
+        hands its past occurrences to the prototype that now covers its old place; runs
+        of one state this creates are collapsed, as the stream's duplicates are."""
+        if not mapping or not self.total:
+            return
+        s, lab = self.ordered()
+        table = np.arange(max(int(s.max()), *mapping) + 1)
+        for a, b in mapping.items():
+            table[a] = b
+        s = table[s]
+        keep = np.r_[True, s[1:] != s[:-1]]
+        self.load_state({"states": s[keep], "labels": lab[keep],
+                         "total": np.array(self.total - int((~keep).sum()))})
+
     @property
     def last(self) -> int:
         return int(self.states[(self.total - 1) % self.size]) if self.total else -1

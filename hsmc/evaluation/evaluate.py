@@ -135,7 +135,7 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
     out["ari_last_phase"] = adjusted_rand(truth[a:], l1[a:])
     out["ari_last_phase_top"] = adjusted_rand(truth[a:], top[a:])
     out["ari_last_phase_10k"] = adjusted_rand(truth[b:], l1[b:])
-    lat = openworld.detection_latency(truth, l1, start=1)
+    lat = openworld.detection_latency(truth, l1, start=starts[0])
     out["detection_latency"] = {str(c): v for c, v in lat.items()}
     if lat:
         out["detection_latency_max"] = (None if None in lat.values()
