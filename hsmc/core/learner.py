@@ -237,8 +237,9 @@ class Learner:
         later (at a fixed transition count, so batching cannot move it) and resets the
         re-clustering interval: the world no longer looks like the contexts in effect."""
         cfg = self.config
-        if self.partition is None or self.pending or not cfg.change_threshold or not len(lp):
-            return
+        if (self.partition is None or self.pending or self.change_at >= 0
+                or not cfg.change_threshold or not len(lp)):
+            return  # nothing to watch, or a change is already waiting for its re-clustering
         walk = self.cusum + np.cumsum(-lp - self.expect - cfg.change_slack)
         level = walk - np.minimum(np.minimum.accumulate(walk), 0.0)
         hit = np.flatnonzero(level > cfg.change_threshold)
@@ -249,10 +250,9 @@ class Learner:
         self.cusum = 0.0
         self.change_at = at
         self.interval = cfg.recluster_every
-        if at + cfg.change_delay < self.next_trigger:
-            self.next_trigger = at + cfg.change_delay
-            self._events.append({"kind": "change_detected", "sample": self.n_samples,
-                                 "transition": at, "recluster_at": self.next_trigger})
+        self.next_trigger = min(self.next_trigger, at + cfg.change_delay)
+        self._events.append({"kind": "change_detected", "sample": self.n_samples,
+                             "transition": at, "recluster_at": self.next_trigger})
 
     def _contexts_of(self, local: np.ndarray) -> np.ndarray:
         out = np.empty((len(local), self.n_levels), dtype=np.int64)

@@ -125,6 +125,7 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
     :mod:`hsmc.evaluation.openworld`."""
     top, l1 = ctx[:, -1], ctx[:, 0]
     out: dict = {"ari_curve": [round(v, 4) for v in openworld.ari_curve(truth, top)],
+                 "ari_curve_level1": [round(v, 4) for v in openworld.ari_curve(truth, l1)],
                  "largest_share": openworld.largest_share(top[h]),
                  "ari_last_phase": None, "ari_last_phase_top": None, "ari_last_phase_10k": None,
                  "detection_latency": None, "detection_latency_max": None, "id_recall": None}
