@@ -13,15 +13,20 @@ from __future__ import annotations
 from typing import Any, Literal, TypedDict
 
 __all__ = [
-    "RECLUSTER", "NEW_CONTEXT", "RETIRED_CONTEXT", "MALFORMED", "DROPPED", "GAP",
+    "RECLUSTER", "NEW_CONTEXT", "RETIRED_CONTEXT", "CONTEXT_RETURNED", "CHANGE_DETECTED",
+    "NEW_STATES", "MALFORMED", "DROPPED", "GAP",
     "REORDERED", "ERROR", "WARNINGS", "Event", "Recluster", "ContextChange", "Malformed",
-    "Dropped", "Gap", "Reordered", "Error", "level",
+    "Dropped", "Gap", "Reordered", "Error", "ContextReturned", "ChangeDetected", "NewStates",
+    "level",
 ]
 
 # -- the learner ---------------------------------------------------------------------
 RECLUSTER = "recluster"  # a new partition took effect
 NEW_CONTEXT = "new_context"  # a context id appeared at some level
 RETIRED_CONTEXT = "retired_context"  # a context id is no longer in the partition
+CONTEXT_RETURNED = "context_returned"  # a remembered context came back with its old id
+CHANGE_DETECTED = "change_detected"  # surprise says the world changed: re-cluster early
+NEW_STATES = "new_states"  # prototypes moved to a region never seen before
 # -- the service (added with the agent id) -----------------------------------------------
 MALFORMED = "malformed"  # a message failed validation and was dropped
 DROPPED = "dropped"  # messages lost in the service's bounded queue
@@ -47,6 +52,27 @@ class ContextChange(TypedDict):
     id: int
     sample: int
     version: int
+
+
+class ContextReturned(TypedDict):
+    kind: Literal["context_returned"]
+    level: int  # always 1: level-1 contexts are remembered
+    id: int  # the id it had before it left
+    sample: int
+    version: int
+
+
+class ChangeDetected(TypedDict):
+    kind: Literal["change_detected"]
+    sample: int  # samples learned when the change was seen
+    transition: int  # transition at which the surprise test fired
+    recluster_at: int  # transition of the re-clustering it scheduled
+
+
+class NewStates(TypedDict):
+    kind: Literal["new_states"]
+    sample: int
+    states: list[int]  # prototypes moved to novel samples
 
 
 class Malformed(TypedDict):
@@ -88,7 +114,8 @@ class Error(TypedDict):
     reason: str
 
 
-Event = Recluster | ContextChange | Malformed | Dropped | Gap | Reordered | Error
+Event = (Recluster | ContextChange | ContextReturned | ChangeDetected | NewStates | Malformed
+         | Dropped | Gap | Reordered | Error)
 
 
 def level(event: dict[str, Any]) -> str:

@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from .. import persist
-from ..events import NEW_CONTEXT, RECLUSTER, RETIRED_CONTEXT
+from ..events import (
+    CHANGE_DETECTED,
+    CONTEXT_RETURNED,
+    NEW_CONTEXT,
+    NEW_STATES,
+    RECLUSTER,
+    RETIRED_CONTEXT,
+)
 from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
@@ -227,7 +234,7 @@ class Learner:
         self.counts[:] = 0.0
         if len(seq) > 1:
             np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
-        self._events.append({"kind": "new_states", "sample": self.n_samples,
+        self._events.append({"kind": NEW_STATES, "sample": self.n_samples,
                              "states": sorted(moved)})
 
     def _watch(self, lp: np.ndarray) -> None:
@@ -251,7 +258,7 @@ class Learner:
         self.change_at = at
         self.interval = cfg.recluster_every
         self.next_trigger = min(self.next_trigger, at + cfg.change_delay)
-        self._events.append({"kind": "change_detected", "sample": self.n_samples,
+        self._events.append({"kind": CHANGE_DETECTED, "sample": self.n_samples,
                              "transition": at, "recluster_at": self.next_trigger})
 
     def _contexts_of(self, local: np.ndarray) -> np.ndarray:
@@ -335,7 +342,7 @@ class Learner:
             "switch_rate": part.info.get("switch"),
         })
         for old_id in returned:
-            self._events.append({"kind": "context_returned", "level": 1, "id": int(old_id),
+            self._events.append({"kind": CONTEXT_RETURNED, "level": 1, "id": int(old_id),
                                  "sample": self.n_samples, "version": self.version})
         for lv, new_ids, ret in events:
             for i in new_ids:
