@@ -67,11 +67,12 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         out["ingest_samples_per_s_median"] = float(np.median(rates))
         # one full re-clustering job of the default window
         states = lr.state_dict()["window.states"]  # the window, oldest first
+        nbrs = lr.protos.neighbours(lr.config.neighbours) if lr.config.neighbours else None
         t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config, None)
+        recluster(states, lr.config.n_prototypes, lr.config, None, None, nbrs)
         out["recluster_job_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config, 5)
+        recluster(states, lr.config.n_prototypes, lr.config, 5, None, nbrs)
         out["recluster_job_warm_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # spectral step on a planted 4 096-node graph, k = 16

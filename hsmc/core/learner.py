@@ -307,10 +307,11 @@ class Learner:
         stable = self._install(part, pend["labels"])
         cfg = self.config
         # re-cluster less often while nothing changes; every transition is still seen
-        self.interval = min(2 * self.interval, cfg.window) if stable else cfg.recluster_every
+        cap = max(cfg.window, cfg.recluster_every)  # doubling stops at the window length
+        self.interval = min(2 * self.interval, cap) if stable else cfg.recluster_every
         step = self.interval
-        if pend["trigger"] < cfg.recluster_every:  # early in a stream: at 2x, 4x, 8x ...
-            step = min(pend["trigger"], self.interval)
+        if 2 * pend["trigger"] <= min(cfg.recluster_every, cfg.window):
+            step = min(pend["trigger"], self.interval)  # early in a stream: at 2x, 4x, ...
         self.next_trigger = pend["trigger"] + step
 
     def _install(self, part: Partition, old_labels: np.ndarray) -> bool:
