@@ -126,3 +126,33 @@ def test_configurable_and_validated():
         LearnerConfig(change_delay=10)
     with pytest.raises(ValueError, match="novelty"):
         LearnerConfig(novelty=-1.0)
+
+
+def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest():
+    from hsmc.core.memory import ContextMemory, signature, similarity
+
+    rng = np.random.default_rng(0)
+    centers = np.column_stack([np.linspace(-1, 1, 60), np.r_[np.ones(30), 3 * np.ones(30)]])
+    near = np.r_[rng.random(30), np.zeros(30)]  # occupancy on the first curve
+    far = np.r_[np.zeros(30), rng.random(30)]
+    scale, width = np.ones(2), 0.1
+    a, b = signature(near, centers), signature(far, centers)
+    assert similarity(a, a, scale, width) == pytest.approx(1.0)
+    assert similarity(a, b, scale, width) < 1e-6
+    moved = signature(near, centers + [0.005, 0.0])  # prototypes drifted a little
+    assert similarity(a, moved, scale, width) > 0.9
+    mem = ContextMemory(capacity=2)
+    mem.store(7, a)
+    mem.store(9, b)
+    assert mem.recall(moved, scale, width) == 7 and mem.ids == [9]  # taken back out
+    assert mem.recall(moved, scale, width) is None  # nothing like it left
+    mem.store(1, a)
+    mem.store(2, a)  # over capacity: the oldest (9) is forgotten
+    assert mem.ids == [1, 2]
+    again = ContextMemory(capacity=2)
+    again.load_state(mem.state_dict())
+    assert again.ids == [1, 2]
+    np.testing.assert_allclose(again.sigs[0].points, mem.sigs[0].points)
+    with pytest.raises(ValueError):
+        again.load_state({"ids": np.zeros(3, int), "points": np.zeros((2, 4, 2)),
+                          "weights": np.zeros((2, 4))})

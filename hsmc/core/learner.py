@@ -49,6 +49,9 @@ class _Done:
         return self._value
 
 
+MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
+
+
 class InlineExecutor:
     """Runs a job at submission. Any object with ``submit(fn, *args) -> .result()``
     (e.g. ``concurrent.futures.ThreadPoolExecutor``) can replace it."""
@@ -304,7 +307,7 @@ class Learner:
     def _apply(self) -> None:
         pend, self.pending = self.pending, None
         part: Partition = pend["future"].result()
-        stable = self._install(part, pend["labels"])
+        stable = self._install(part, pend["labels"], pend["states"])
         cfg = self.config
         # re-cluster less often while nothing changes; every transition is still seen
         cap = max(cfg.window, cfg.recluster_every)  # doubling stops at the window length
@@ -314,12 +317,16 @@ class Learner:
             step = min(pend["trigger"], self.interval)  # early in a stream: at 2x, 4x, ...
         self.next_trigger = pend["trigger"] + step
 
-    def _install(self, part: Partition, old_labels: np.ndarray) -> bool:
+    def _install(self, part: Partition, old_labels: np.ndarray,
+                 states: np.ndarray | None = None) -> bool:
         """Put a partition in effect; True if its level-1 contexts are the previous ones."""
         k = part.models.n_contexts
         table, new, retired, overlap = match_ids(self.tables[0], old_labels, part.labels, k)
-        returned = self._remember(table, new, retired, part)
+        returned = self._remember(table, new, retired, part, states)
         new = [i for i in new if i in set(table.ids.tolist())]
+        kept = set(returned)  # recalled in this same re-clustering: it never left
+        returned = [i for i in returned if i not in retired]
+        retired = [i for i in retired if i not in kept]
         self.alpha = remap_posterior(self.alpha, overlap) if len(self.alpha) else np.full(k, 1 / k)
         tables = [table]
         events = [(1, new, retired)]
@@ -355,22 +362,29 @@ class Learner:
         return self.version > 1 and not events[0][1] and not events[0][2] and not returned
 
     def _remember(self, table: IdTable, new: list[int], retired: list[int],
-                  part: Partition) -> list[int]:
+                  part: Partition, states: np.ndarray | None) -> list[int]:
         """Context memory (:mod:`hsmc.core.memory`): retired contexts are stored with their
         last signature; a new context that matches a stored one takes back its id (the
-        table is changed in place). Returns the ids that came back."""
-        if not self.config.memory:
+        table is changed in place). Returns the ids that came back. A signature is the
+        context's occupancy in the window (states its transitions land in), and only
+        contexts that held ``MIN_REMEMBERED`` transitions are remembered: a context of
+        an early, over-split partition is not worth recognizing."""
+        if not self.config.memory or states is None:
             return []
         for cid in retired:
             if cid in self.signatures:
                 self.memory.store(cid, self.signatures.pop(cid))
         centers, scale = self.protos.centers, self.protos.scale
         width = 3.0 * max(self.protos.typical, 1e-6)
-        sigs = {int(cid): signature(part.models.entry[:, j], centers)
-                for j, cid in enumerate(table.ids)}
+        k, n = part.models.n_contexts, self.config.n_prototypes
+        occ = np.zeros((n, k))
+        ok = part.labels >= 0
+        np.add.at(occ, (states[1:][ok], part.labels[ok]), 1.0)
+        sigs = {int(cid): signature(occ[:, j], centers)
+                for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_REMEMBERED}
         back = []
         for j, cid in enumerate(table.ids.tolist()):
-            if cid in new:
+            if cid in new and cid in sigs:
                 old = self.memory.recall(sigs[cid], scale, width)
                 if old is not None:
                     table.ids[j] = old

@@ -30,6 +30,7 @@ class Signature:
 def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) -> Signature:
     """The heaviest ``n_points`` prototypes of one context's occupancy ``entry`` (P,)."""
     top = np.argsort(-entry, kind="stable")[:n_points]
+    top = top[entry[top] > 0]
     w = entry[top] / max(float(entry[top].sum()), 1e-300)
     return Signature(np.array(centers[top], dtype=float), w)
 
@@ -50,7 +51,7 @@ class ContextMemory:
     """Remembered level-1 contexts by public id, oldest first."""
 
     capacity: int = 32
-    threshold: float = 0.5
+    threshold: float = 0.6
     ids: list[int] = field(default_factory=list)
     sigs: list[Signature] = field(default_factory=list)
 
