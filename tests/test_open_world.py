@@ -156,3 +156,17 @@ def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest(
     with pytest.raises(ValueError):
         again.load_state({"ids": np.zeros(3, int), "points": np.zeros((2, 4, 2)),
                           "weights": np.zeros((2, 4))})
+
+
+def test_window_remap_collapses_runs_and_keeps_only_valid_states():
+    from hsmc.core.window import TransitionWindow
+
+    w = TransitionWindow(5)
+    w.extend(np.array([1, 2, 3, 2, 1, 4, 3]), np.arange(7))  # holds 3 2 1 4 3
+    w.remap({4: 1})  # 3 2 1 1 3 -> 3 2 1 3
+    s, lab = w.ordered()
+    np.testing.assert_array_equal(s, [3, 2, 1, 3])
+    np.testing.assert_array_equal(lab, [2, 3, 4, 6])
+    assert w.last == 3 and (s >= 0).all()
+    w.extend(np.array([5, 6]), np.array([7, 8]))
+    np.testing.assert_array_equal(w.ordered()[0], [2, 1, 3, 5, 6])

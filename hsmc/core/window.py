@@ -21,7 +21,7 @@ class TransitionWindow:
         self.size = int(size)
         self.states = np.full(self.size, -1, dtype=np.int64)
         self.labels = np.full(self.size, -1, dtype=np.int64)
-        self.total = 0  # states ever appended
+        self.total = 0  # states appended (since the last remap, which rebuilds the ring)
 
     def extend(self, states: np.ndarray, labels: np.ndarray) -> None:
         n = len(states)
@@ -62,7 +62,7 @@ class TransitionWindow:
         s = table[s]
         keep = np.r_[True, s[1:] != s[:-1]]
         self.load_state({"states": s[keep], "labels": lab[keep],
-                         "total": np.array(self.total - int((~keep).sum()))})
+                         "total": np.array(int(keep.sum()))})
 
     @property
     def last(self) -> int:
