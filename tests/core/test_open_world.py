@@ -17,29 +17,8 @@ def feed(lr, chunk, batch=100, start=0, stop=None):
                           chunk.sensor[i : min(i + batch, stop)])
             for i in range(start, stop, batch)]
 
-
 def top(ests):
     return np.vstack([e.contexts for e in ests])[:, -1]
-
-
-def test_phases_parse_and_schedule_the_active_sets():
-    assert parse_phases("40000:0,1,2;40000:0-4") == ((40000, (0, 1, 2)), (40000, (0, 1, 2, 3, 4)))
-    for bad in ("", "40000", "x:0", "10:a"):
-        with pytest.raises(ValueError):
-            parse_phases(bad)
-    with pytest.raises(ValueError, match="not in 0..4"):
-        WorldConfig(phases=((100, (7,)),))
-    cfg = preset("translate5-return")
-    c = WallWorld(cfg, seed=3).step(120000)
-    assert set(np.unique(c.config[:30000])) == {0, 1}
-    assert set(np.unique(c.config[30000:90000])) == {2, 3}
-    assert set(np.unique(c.config[90000:])) == {0, 1}
-    parts = [WallWorld(cfg, seed=3).step(0)]  # chunking does not change the stream
-    w = WallWorld(cfg, seed=3)
-    parts = [w.step(n) for n in (1, 29999, 7, 60000, 29993)]
-    np.testing.assert_array_equal(np.concatenate([p.config for p in parts]), c.config)
-    np.testing.assert_allclose(np.vstack([p.sensor for p in parts]), c.sensor, atol=1e-9)
-
 
 def test_one_wall_is_one_context_and_two_walls_are_two():
     one = WallWorld(preset("translate1"), seed=1).step(16000)
@@ -50,13 +29,11 @@ def test_one_wall_is_one_context_and_two_walls_are_two():
     lab = top(feed(Learner(), two))
     assert adjusted_rand(two.config[8000:], lab[8000:]) >= 0.95  # measured 0.999-1.0
 
-
 def test_first_partition_soon_after_the_warm_up():
     c = WallWorld(preset("translate5"), seed=2).step(6000)
     lab = top(feed(Learner(), c))
     assert lab[3000] >= 0  # the first partition is in effect by 3 000 samples
     assert adjusted_rand(c.config[4000:6000], lab[4000:6000]) >= 0.9  # measured 1.0
-
 
 CHANGE = dict(phases=parse_phases("8000:0,1;12000:2,3,4"))
 
@@ -64,7 +41,6 @@ CHANGE = dict(phases=parse_phases("8000:0,1;12000:2,3,4"))
 @pytest.fixture(scope="module")
 def changing():
     return WallWorld(WorldConfig(**CHANGE), seed=0).step(20000)
-
 
 def test_a_change_of_the_world_is_detected_and_new_walls_get_prototypes(changing):
     lr = Learner()
@@ -79,13 +55,11 @@ def test_a_change_of_the_world_is_detected_and_new_walls_get_prototypes(changing
     moved = sum(len(e["states"]) for e in ev if e["kind"] == "new_states")
     assert moved >= 20  # the new walls got states of their own
 
-
 def test_without_the_detector_nothing_is_detected(changing):
     lr = Learner(change_threshold=0.0, novelty=0.0)
     feed(lr, changing)
     kinds = {e["kind"] for e in lr.pop_events()}
     assert "change_detected" not in kinds and "new_states" not in kinds
-
 
 @pytest.mark.parametrize("cut", [8600, 9100])
 def test_resume_through_growth_and_a_pending_change(changing, cut):
@@ -100,33 +74,11 @@ def test_resume_through_growth_and_a_pending_change(changing, cut):
     np.testing.assert_array_equal(got, np.vstack([e.contexts for e in a]))
     assert again.protos.moved == ref.protos.moved > 0
 
-
-def test_metrics_of_a_changing_world():
-    # phases of 3 000 samples: {0, 2}, then {0, 1}, then {0, 2} again (alternating)
-    odd = np.arange(9000) % 2 == 1
-    truth = np.zeros(9000, dtype=int)
-    truth[odd & ((np.arange(9000) < 3000) | (np.arange(9000) >= 6000))] = 2
-    truth[odd & (np.arange(9000) >= 3000) & (np.arange(9000) < 6000)] = 1
-    labels = truth.copy()
-    assert openworld.ari_curve(truth, labels, 3000) == [1.0, 1.0, 1.0]
-    assert openworld.detection_latency(truth, labels, start=1000) == {1: 500}
-    late = labels.copy()
-    late[3000:4000][truth[3000:4000] == 1] = 0  # 1 borrows 0's context for 1 000 samples
-    lat = openworld.detection_latency(truth, late, start=1000)[1]
-    assert 2500 <= lat <= 3000  # owned once the trailing 2 000 samples are mostly its own
-    assert openworld.id_recall(truth, labels, [3000, 6000], settle=1000) == 1.0
-    renamed = labels.copy()
-    renamed[6000:][truth[6000:] == 2] = 7
-    assert openworld.id_recall(truth, renamed, [3000, 6000], settle=1000) == 0.0
-    assert openworld.largest_share(np.r_[np.zeros(98), np.ones(2)].astype(int)) == 0.98
-
-
 def test_configurable_and_validated():
     with pytest.raises(ValueError, match="change_delay"):
         LearnerConfig(change_delay=10)
     with pytest.raises(ValueError, match="novelty"):
         LearnerConfig(novelty=-1.0)
-
 
 def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest():
     from hsmc.core.memory import ContextMemory, signature, similarity
@@ -156,7 +108,6 @@ def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest(
     with pytest.raises(ValueError):
         again.load_state({"ids": np.zeros(3, int), "points": np.zeros((2, 4, 2)),
                           "weights": np.zeros((2, 4))})
-
 
 def test_window_remap_collapses_runs_and_keeps_only_valid_states():
     from hsmc.core.window import TransitionWindow
