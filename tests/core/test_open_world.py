@@ -17,8 +17,10 @@ def feed(lr, chunk, batch=100, start=0, stop=None):
                           chunk.sensor[i : min(i + batch, stop)])
             for i in range(start, stop, batch)]
 
+
 def top(ests):
     return np.vstack([e.contexts for e in ests])[:, -1]
+
 
 def test_one_wall_is_one_context_and_two_walls_are_two():
     one = WallWorld(preset("translate1"), seed=1).step(16000)
@@ -29,11 +31,13 @@ def test_one_wall_is_one_context_and_two_walls_are_two():
     lab = top(feed(Learner(), two))
     assert adjusted_rand(two.config[8000:], lab[8000:]) >= 0.95  # measured 0.999-1.0
 
+
 def test_first_partition_soon_after_the_warm_up():
     c = WallWorld(preset("translate5"), seed=2).step(6000)
     lab = top(feed(Learner(), c))
     assert lab[3000] >= 0  # the first partition is in effect by 3 000 samples
     assert adjusted_rand(c.config[4000:6000], lab[4000:6000]) >= 0.9  # measured 1.0
+
 
 CHANGE = dict(phases=parse_phases("8000:0,1;12000:2,3,4"))
 
@@ -41,6 +45,7 @@ CHANGE = dict(phases=parse_phases("8000:0,1;12000:2,3,4"))
 @pytest.fixture(scope="module")
 def changing():
     return WallWorld(WorldConfig(**CHANGE), seed=0).step(20000)
+
 
 def test_a_change_of_the_world_is_detected_and_new_walls_get_prototypes(changing):
     lr = Learner()
@@ -55,11 +60,13 @@ def test_a_change_of_the_world_is_detected_and_new_walls_get_prototypes(changing
     moved = sum(len(e["states"]) for e in ev if e["kind"] == "new_states")
     assert moved >= 20  # the new walls got states of their own
 
+
 def test_without_the_detector_nothing_is_detected(changing):
     lr = Learner(change_threshold=0.0, novelty=0.0)
     feed(lr, changing)
     kinds = {e["kind"] for e in lr.pop_events()}
     assert "change_detected" not in kinds and "new_states" not in kinds
+
 
 @pytest.mark.parametrize("cut", [8600, 9100])
 def test_resume_through_growth_and_a_pending_change(changing, cut):
@@ -74,11 +81,13 @@ def test_resume_through_growth_and_a_pending_change(changing, cut):
     np.testing.assert_array_equal(got, np.vstack([e.contexts for e in a]))
     assert again.protos.moved == ref.protos.moved > 0
 
+
 def test_configurable_and_validated():
     with pytest.raises(ValueError, match="change_delay"):
         LearnerConfig(change_delay=10)
     with pytest.raises(ValueError, match="novelty"):
         LearnerConfig(novelty=-1.0)
+
 
 def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest():
     from hsmc.core.memory import ContextMemory, signature, similarity
@@ -108,6 +117,7 @@ def test_context_memory_recognizes_a_returning_signature_and_forgets_the_oldest(
     with pytest.raises(ValueError):
         again.load_state({"ids": np.zeros(3, int), "points": np.zeros((2, 4, 2)),
                           "weights": np.zeros((2, 4))})
+
 
 def test_window_remap_collapses_runs_and_keeps_only_valid_states():
     from hsmc.core.window import TransitionWindow
