@@ -30,7 +30,7 @@ from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
 from .estimate import Estimate, assemble, concat, empty
-from .memory import ContextMemory, Signature, signature
+from .memory import ContextMemory, Signature, signature, similarity
 from .prototypes import Prototypes
 from .recluster import Partition, recluster
 from .spectral import Embedding
@@ -50,6 +50,7 @@ class _Done:
 
 
 MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
+MIN_RECALLED = 200  # ... and to be compared with the remembered ones
 
 
 class InlineExecutor:
@@ -366,14 +367,17 @@ class Learner:
         """Context memory (:mod:`hsmc.core.memory`): retired contexts are stored with their
         last signature; a new context that matches a stored one takes back its id (the
         table is changed in place). Returns the ids that came back. A signature is the
-        context's occupancy in the window (states its transitions land in), and only
-        contexts that held ``MIN_REMEMBERED`` transitions are remembered: a context of
-        an early, over-split partition is not worth recognizing."""
+        context's occupancy in the window (states its transitions land in); only contexts
+        that held ``MIN_REMEMBERED`` transitions are remembered (a context of an early,
+        over-split partition is not worth recognizing), and a context is compared with
+        the remembered ones the first time it holds ``MIN_RECALLED``, or when the id it
+        kept now lives elsewhere (it absorbed a returning context)."""
         if not self.config.memory or states is None:
             return []
         for cid in retired:
-            if cid in self.signatures:
-                self.memory.store(cid, self.signatures.pop(cid))
+            sig = self.signatures.pop(cid, None)
+            if sig is not None and sig.mass >= MIN_REMEMBERED:
+                self.memory.store(cid, sig)
         centers, scale = self.protos.centers, self.protos.scale
         width = 3.0 * max(self.protos.typical, 1e-6)
         k, n = part.models.n_contexts, self.config.n_prototypes
@@ -381,15 +385,28 @@ class Learner:
         ok = part.labels >= 0
         np.add.at(occ, (states[1:][ok], part.labels[ok]), 1.0)
         sigs = {int(cid): signature(occ[:, j], centers)
-                for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_REMEMBERED}
-        back = []
+                for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_RECALLED}
+        back, before = [], self.signatures
         for j, cid in enumerate(table.ids.tolist()):
-            if cid in new and cid in sigs:
+            if cid not in sigs:
+                continue
+            # a kept id whose context now lives elsewhere (it absorbed a returning one)
+            moved = (cid not in new and cid in before
+                     and similarity(sigs[cid], before[cid], scale, width) < 0.3)
+            if cid in new or cid not in before or moved:  # first look at it, or it moved
                 old = self.memory.recall(sigs[cid], scale, width)
                 if old is not None:
+                    if moved:  # its former meaning is remembered, and it retires
+                        self.memory.store(cid, before[cid])
+                        retired.append(cid)
                     table.ids[j] = old
                     sigs[old] = sigs.pop(cid)
                     back.append(old)
+        for cid, sig in list(sigs.items()):  # a fading context keeps its best likeness
+            prev = before.get(cid)
+            if prev is not None and cid not in back and sig.mass < 0.8 * prev.mass and \
+                    similarity(sig, prev, scale, width) >= 0.3:
+                sigs[cid] = prev
         self.signatures = sigs
         return back
 
@@ -544,7 +561,7 @@ class Learner:
         if len(seq) > 1:
             np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
         self.alpha = a["alpha"].astype(float)
-        keys = ("ids", "points", "weights")
+        keys = ("ids", "points", "weights", "mass")
         self.memory = ContextMemory(capacity=cfg.memory)
         self.memory.load_state({k: a[f"memory.{k}"] for k in keys})
         active = ContextMemory()

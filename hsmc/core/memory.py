@@ -25,6 +25,7 @@ N_POINTS = 32  # prototypes kept per signature
 class Signature:
     points: np.ndarray  # (m, d) raw coordinates
     weights: np.ndarray  # (m,) summing to 1
+    mass: float = 0.0  # window transitions the context held when this was taken
 
 
 def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) -> Signature:
@@ -32,7 +33,7 @@ def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) 
     top = np.argsort(-entry, kind="stable")[:n_points]
     top = top[entry[top] > 0]
     w = entry[top] / max(float(entry[top].sum()), 1e-300)
-    return Signature(np.array(centers[top], dtype=float), w)
+    return Signature(np.array(centers[top], dtype=float), w, float(entry.sum()))
 
 
 def _kernel(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
@@ -85,12 +86,15 @@ class ContextMemory:
         for i, s in enumerate(self.sigs):
             pts[i, : len(s.weights)] = s.points
             w[i, : len(s.weights)] = s.weights
-        return {"ids": np.array(self.ids, dtype=np.int64), "points": pts, "weights": w}
+        return {"ids": np.array(self.ids, dtype=np.int64), "points": pts, "weights": w,
+                "mass": np.array([x.mass for x in self.sigs], dtype=float)}
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
         ids = np.asarray(d["ids"], dtype=np.int64)
         pts, w = np.asarray(d["points"], dtype=float), np.asarray(d["weights"], dtype=float)
-        if pts.ndim != 3 or w.shape != pts.shape[:2] or len(ids) != len(w):
-            raise ValueError("memory: ids, points and weights do not agree in shape")
+        mass = np.asarray(d.get("mass", np.zeros(len(ids))), dtype=float)
+        if pts.ndim != 3 or w.shape != pts.shape[:2] or not len(ids) == len(w) == len(mass):
+            raise ValueError("memory: ids, points, weights and mass do not agree in shape")
         self.ids = [int(i) for i in ids]
-        self.sigs = [Signature(p[wi > 0], wi[wi > 0]) for p, wi in zip(pts, w, strict=True)]
+        self.sigs = [Signature(p[wi > 0], wi[wi > 0], float(m))
+                     for p, wi, m in zip(pts, w, mass, strict=True)]
