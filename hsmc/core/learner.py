@@ -370,8 +370,7 @@ class Learner:
         context's occupancy in the window (states its transitions land in); only contexts
         that held ``MIN_REMEMBERED`` transitions are remembered (a context of an early,
         over-split partition is not worth recognizing), and a context is compared with
-        the remembered ones the first time it holds ``MIN_RECALLED``, or when the id it
-        kept now lives elsewhere (it absorbed a returning context)."""
+        the remembered ones the first time it holds ``MIN_RECALLED``."""
         if not self.config.memory or states is None:
             return []
         for cid in retired:
@@ -390,15 +389,9 @@ class Learner:
         for j, cid in enumerate(table.ids.tolist()):
             if cid not in sigs:
                 continue
-            # a kept id whose context now lives elsewhere (it absorbed a returning one)
-            moved = (cid not in new and cid in before
-                     and similarity(sigs[cid], before[cid], scale, width) < 0.3)
-            if cid in new or cid not in before or moved:  # first look at it, or it moved
+            if cid in new or cid not in before:  # the first look at this context
                 old = self.memory.recall(sigs[cid], scale, width)
                 if old is not None:
-                    if moved:  # its former meaning is remembered, and it retires
-                        self.memory.store(cid, before[cid])
-                        retired.append(cid)
                     table.ids[j] = old
                     sigs[old] = sigs.pop(cid)
                     back.append(old)
