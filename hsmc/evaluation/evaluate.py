@@ -133,9 +133,11 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
         return out
     starts = [int(v) for v in world_cfg.phase_starts()]
     a, b = starts[-1] + 3000, starts[-1] + 10000
-    out["ari_last_phase"] = adjusted_rand(truth[a:], l1[a:])
-    out["ari_last_phase_top"] = adjusted_rand(truth[a:], top[a:])
-    out["ari_last_phase_10k"] = adjusted_rand(truth[b:], l1[b:])
+    if a < len(truth):  # (None when the last phase is shorter than the settling time)
+        out["ari_last_phase"] = adjusted_rand(truth[a:], l1[a:])
+        out["ari_last_phase_top"] = adjusted_rand(truth[a:], top[a:])
+    if b < len(truth):
+        out["ari_last_phase_10k"] = adjusted_rand(truth[b:], l1[b:])
     lat = openworld.detection_latency(truth, l1, start=starts[0])
     out["detection_latency"] = {str(c): v for c, v in lat.items()}
     if lat:

@@ -39,6 +39,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--encoding", choices=["protobuf", "json"], default="protobuf")
     p.add_argument("--no-truth", action="store_true", help="do not publish the truth")
     p.add_argument("--sigma-m", type=float, metavar="RAD", help="override the motor step")
+    p.add_argument("--phases", metavar="SCHEDULE",
+                   help="active configurations per phase, e.g. '40000:0,1,2;40000:0-4' "
+                        "(overrides the scenario's schedule)")
     p.add_argument(
         "--wait-subscriber",
         type=float,
@@ -110,7 +113,15 @@ def publish_sim(
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..sim.wall import parse_phases, preset
+
     stop = StopFlag().install()
+    try:
+        if args.phases:
+            preset(args.scenario, phases=parse_phases(args.phases))
+    except ValueError as exc:
+        print(f"hsmc sim: --phases: {exc}", file=sys.stderr)
+        return 2
     try:
         session = open_session(args)
     except ConfigError as exc:
@@ -118,7 +129,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         t0 = time.monotonic()
-        overrides = {"sigma_m": args.sigma_m} if args.sigma_m is not None else None
+        overrides = {"sigma_m": args.sigma_m} if args.sigma_m is not None else {}
+        if args.phases:
+            overrides["phases"] = parse_phases(args.phases)
         sent = publish_sim(
             session,
             stop,

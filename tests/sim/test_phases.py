@@ -23,3 +23,14 @@ def test_phases_parse_and_schedule_the_active_sets():
     parts = [w.step(n) for n in (1, 29999, 7, 60000, 29993)]
     np.testing.assert_array_equal(np.concatenate([p.config for p in parts]), c.config)
     np.testing.assert_allclose(np.vstack([p.sensor for p in parts]), c.sensor, atol=1e-9)
+
+
+def test_sim_rejects_a_bad_schedule_in_one_line():
+    import subprocess
+    import sys
+
+    for bad, msg in (("10:0,9", "not in 0..4"), ("abc", "bad phase")):
+        out = subprocess.run([sys.executable, "-m", "hsmc", "sim", "--phases", bad],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and msg in out.stderr
+        assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1

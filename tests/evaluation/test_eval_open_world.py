@@ -1,0 +1,27 @@
+"""``hsmc eval`` on scheduled and repeated streams: the open-world fields of its JSON."""
+
+import json
+import subprocess
+import sys
+
+
+def _eval(*args):
+    out = subprocess.run([sys.executable, "-m", "hsmc", "eval", "--no-baseline", "--json",
+                          "--seeds", "0", *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)["runs"][0]
+
+
+def test_eval_feeds_a_stream_several_times_and_scores_the_last_pass():
+    run = _eval("--scenario", "translate2", "--steps", "6000", "--passes", "2")
+    assert run["passes"] == 2 and run["steps"] == 6000
+    assert len(run["ari_curve"]) == 3  # blocks of 2 000 over the last pass
+    assert run["ari_top"] >= 0.9  # measured 0.99
+
+
+def test_eval_takes_a_schedule_and_reports_latency_and_recall():
+    run = _eval("--scenario", "translate5", "--phases", "4000:0,1;4000:2,3;4000:0,1")
+    assert run["steps"] == 12000
+    assert set(run["detection_latency"]) == {"2", "3"}  # the walls of the second phase
+    assert run["id_recall"] is not None and 0.0 <= run["id_recall"] <= 1.0
+    assert run["ari_last_phase"] is not None
