@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := 0
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: demo test lint bench eval clean
+.PHONY: demo test lint bench profile eval clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,9 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.library
 	$(PY) -m benchmarks.service
 	$(PY) -m benchmarks.rerun_overhead
+
+profile: $(STAMP)
+	$(PY) -m benchmarks.profile_job
 
 eval: $(STAMP)
 	for s in translate5 translate-rotate-3x2 translate-continuous; do \
