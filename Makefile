@@ -36,6 +36,9 @@ eval: $(STAMP)
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --steps 60000; done
 	for s in translate5 translate-rotate-3x2; do \
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --steps 60000 --sigma-m 0.25; done
+	for s in translate1 translate2 translate2-far translate5-appear translate5-return; do \
+		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --no-baseline; done
+	$(VENV)/bin/hsmc eval --scenario translate5 --steps 20000 --passes 3 --seeds 0-4 --no-baseline
 
 clean:
 	rm -rf $(VENV) build *.egg-info recordings/demo.*
