@@ -74,6 +74,7 @@ def test_resume_through_growth_and_a_pending_change(changing, cut):
     a = feed(ref, changing, batch=100)
     lr = Learner()
     b1 = feed(lr, changing, batch=37, stop=cut)
+    assert lr.pending is not None and lr.pending["recent"]  # a change-triggered job waits
     again = Learner.from_snapshot(lr.snapshot())
     b2 = feed(again, changing, batch=100, start=cut)
     got = np.concatenate([np.vstack([e.contexts for e in b1]),
@@ -131,3 +132,18 @@ def test_window_remap_collapses_runs_and_keeps_only_valid_states():
     assert w.last == 3 and (s >= 0).all()
     w.extend(np.array([5, 6]), np.array([7, 8]))
     np.testing.assert_array_equal(w.ordered()[0], [2, 1, 3, 5, 6])
+
+
+def test_resume_with_remembered_contexts():
+    cfg = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
+                      phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
+    c = WallWorld(cfg, seed=0).step(34000)
+    lr = Learner(window=10000, recluster_every=3000)
+    feed(lr, c, stop=30000)
+    assert lr.memory.ids  # walls 0 and 1 left the window and are remembered
+    again = Learner.from_snapshot(lr.snapshot())
+    a = np.vstack([e.contexts for e in feed(lr, c, start=30000)])
+    b = np.vstack([e.contexts for e in feed(again, c, start=30000)])
+    np.testing.assert_array_equal(a, b)
+    assert again.memory.ids == lr.memory.ids
+    assert lr.pop_events() == again.pop_events()  # returned contexts announced alike
