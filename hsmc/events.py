@@ -14,7 +14,7 @@ from typing import Any, Literal, TypedDict
 
 __all__ = [
     "RECLUSTER", "NEW_CONTEXT", "RETIRED_CONTEXT", "CONTEXT_RETURNED", "CHANGE_DETECTED",
-    "NEW_STATES", "MALFORMED", "DROPPED", "GAP",
+    "NEW_STATES", "MALFORMED", "DROPPED", "GAP", "EPISODE", "END", "REFUSED",
     "REORDERED", "ERROR", "WARNINGS", "Event", "Recluster", "ContextChange", "Malformed",
     "Dropped", "Gap", "Reordered", "Error", "ContextReturned", "ChangeDetected", "NewStates",
     "level",
@@ -33,8 +33,11 @@ DROPPED = "dropped"  # messages lost in the service's bounded queue
 GAP = "gap"  # seq jumped forward
 REORDERED = "reordered"  # samples whose seq is not above the previous maximum
 ERROR = "error"  # the agent's learner raised; its input is dropped from now on
+EPISODE = "episode"  # the stream restarted (seq back to its start, or a jump): a new episode
+END = "end"  # the publisher's end-of-stream marker (with the samples it says were lost)
+REFUSED = "refused"  # a new agent beyond --max-agents: its messages are not learned
 
-WARNINGS = frozenset({MALFORMED, DROPPED, GAP, ERROR})
+WARNINGS = frozenset({MALFORMED, DROPPED, GAP, ERROR, REFUSED})
 
 
 class Recluster(TypedDict):

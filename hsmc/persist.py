@@ -33,18 +33,26 @@ def dumps(state: Mapping[str, Any]) -> bytes:
     return buf.getvalue()
 
 
+MAX_UNPACKED = 4 * 1024**3  # bytes a snapshot may expand to (a zip bomb is refused)
+
+
 def loads(data: bytes) -> dict[str, Any]:
-    """The state dict of :func:`dumps` bytes; ValueError if they are not a snapshot."""
+    """The state dict of :func:`dumps` bytes; ValueError if they are not a snapshot
+    (truncated, damaged, a zip bomb, pickled objects: whatever the bytes, a ValueError)."""
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            unpacked = sum(i.file_size for i in zf.infolist())
+        if unpacked > MAX_UNPACKED:
+            raise ValueError(f"it would unpack to {unpacked} bytes")
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             state = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"not a readable hsmc snapshot: {exc}") from None
+    except Exception as exc:  # untrusted bytes: BadZipFile, zlib.error, EOFError, ...
+        raise ValueError(f"not a readable hsmc snapshot ({type(exc).__name__}: {exc})") from None
     if META not in state:
         raise ValueError("not an hsmc snapshot (no meta record)")
     try:
         state[META] = json.loads(bytes(state[META]).decode())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError, TypeError) as exc:
         raise ValueError(f"not an hsmc snapshot (unreadable meta record: {exc})") from None
     return state
 

@@ -34,6 +34,7 @@ from .memory import ContextMemory, Signature, signature, similarity
 from .prototypes import Prototypes
 from .recluster import Partition, recluster
 from .spectral import Embedding
+from .state_check import validate_state
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
 from .validate import check_batch
 from .window import TransitionWindow
@@ -533,6 +534,7 @@ class Learner:
         cfg = _config_of(meta)
         if cfg != self.config:
             raise ValueError("the state was saved with another config (use Learner.from_state)")
+        validate_state(state, cfg)  # any damage: one ValueError naming the field
         a = state
         n = cfg.n_prototypes
         self.dims = tuple(meta["dims"]) if meta["dims"] else None
@@ -622,5 +624,5 @@ def _config_of(meta: dict[str, Any]) -> LearnerConfig:
         raise ValueError(f"not an hsmc snapshot (format {got!r})")
     try:
         return LearnerConfig(**meta["config"])
-    except TypeError as exc:
+    except (TypeError, KeyError) as exc:
         raise ValueError(f"snapshot config: {exc}") from None

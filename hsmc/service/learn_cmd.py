@@ -39,7 +39,24 @@ def register(subparsers: Any) -> None:
     p.add_argument("--rerun-connect", metavar="URL", help="stream to a live rerun viewer")
     p.add_argument("--mcap", metavar="PATH", help="record samples, estimates and events")
     p.add_argument("--checkpoint", metavar="DIR", help="checkpoint directory")
-    p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from --checkpoint (an error if there is no checkpoint there)",
+    )
+    p.add_argument(
+        "--resume-if-present",
+        action="store_true",
+        help="with --resume: start fresh when --checkpoint holds no checkpoint yet",
+    )
+    p.add_argument(
+        "--max-agents",
+        type=int,
+        default=None,
+        metavar="N",
+        help="serve at most N agents; messages of further agents are refused and counted "
+        "(default 256)",
+    )
     p.add_argument(
         "--checkpoint-every",
         type=float,
@@ -75,10 +92,15 @@ def register(subparsers: Any) -> None:
         help="when the queue is full, hold zenoh's delivery up to S seconds (back-pressure "
         "to BLOCK publishers) before dropping and counting (default 1)",
     )
-    p.add_argument(
+    truth = p.add_mutually_exclusive_group()
+    truth.add_argument(
         "--record-truth",
         action="store_true",
-        help="also pass hsmc/<agent>/truth to the sinks (recording only; never learned)",
+        help="pass hsmc/<agent>/truth to the sinks (the default when --mcap/--rrd is given; "
+        "recording only, never learned)",
+    )
+    truth.add_argument(
+        "--no-record-truth", action="store_true", help="do not subscribe to the truth"
     )
     p.add_argument("--name", help="instance name for the liveliness token")
     add_learner_args(p)
@@ -107,7 +129,9 @@ def run_offline(
     from .processor import Agents
 
     pattern = _agents_pattern(args)
-    agents = Agents(pool.new, sinks)
+    from .processor import MAX_AGENTS
+
+    agents = Agents(pool.new, sinks, args.max_agents or MAX_AGENTS)
     t0 = time.monotonic()
     try:
         for key, payload, encoding, _t in iter_mcap(args.input):
@@ -120,7 +144,9 @@ def run_offline(
             if channel == keys.TRUTH:
                 agents.truth(agent, payload, encoding)
                 continue
-            agents.get(agent).process(payload, encoding)
+            proc = agents.admit(agent, payload, encoding)
+            if proc is not None:
+                proc.process(payload, encoding)
             if args.max_samples is not None and agents.n_samples >= args.max_samples:
                 break
     finally:
@@ -135,6 +161,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume and not args.checkpoint:
         print("hsmc learn: --resume needs --checkpoint DIR", file=sys.stderr)
+        return 2
+    if args.resume_if_present and not args.resume:
+        args.resume = bool(args.checkpoint)
+    if args.max_agents is not None and args.max_agents < 1:
+        print("hsmc learn: --max-agents must be >= 1", file=sys.stderr)
         return 2
     try:
         pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
@@ -181,8 +212,11 @@ def run(args: argparse.Namespace) -> int:
                     checkpoint=args.checkpoint,
                     checkpoint_every=args.checkpoint_every,
                     resume=args.resume,
-                    record_truth=args.record_truth,
+                    record_truth=not args.no_record_truth
+                    and bool(args.record_truth or sinks),
                     name=args.name,
+                    resume_if_present=args.resume_if_present,
+                    max_agents=args.max_agents,
                 )
                 service.start()
                 log.info("learning from hsmc/%s/samples", _agents_pattern(args))

@@ -22,7 +22,7 @@ from typing import Any
 from .. import wire
 from ..events import ERROR
 from .checkpoint import load_checkpoint, save_checkpoint
-from .processor import AgentProcessor, Agents
+from .processor import MAX_SEQ_JUMP, AgentProcessor, Agents
 from .zconfig import StopFlag
 
 __all__ = ["LearnerService", "agent_of"]
@@ -60,11 +60,16 @@ class LearnerService:
         resume: bool = False,
         record_truth: bool = False,
         name: str | None = None,
+        resume_if_present: bool = False,
+        max_agents: int | None = None,
     ) -> None:
         self.session = session
         self.learner_loader = learner_loader
         self.pattern = pattern
-        self.agents = Agents(learner_factory, sinks)
+        from .processor import MAX_AGENTS
+
+        self.agents = Agents(learner_factory, sinks, max_agents or MAX_AGENTS)
+        self.resume_if_present = resume_if_present
         self.sinks = self.agents.sinks
         self.checkpoint = checkpoint
         self.queue_block = queue_block
@@ -91,9 +96,12 @@ class LearnerService:
         try:
             entries = load_checkpoint(self.checkpoint)
         except ValueError as exc:
-            if "no checkpoint" in str(exc):
-                log.warning("%s; starting fresh", exc)
+            if "no checkpoint" in str(exc) and self.resume_if_present:
+                log.warning("%s; starting fresh (--resume-if-present)", exc)
                 return
+            if "no checkpoint" in str(exc):
+                raise ValueError(f"{exc}: nothing to resume (check the path, or use "
+                                 "--resume-if-present to start fresh when it is absent)") from None
             raise
         for agent, (path, state) in entries.items():
             try:
@@ -101,7 +109,10 @@ class LearnerService:
             except Exception as exc:  # damaged snapshot: a clear error, not a traceback
                 raise ValueError(f"cannot resume agent {agent!r} from {path}: {exc}") from None
             proc = AgentProcessor(agent, learner, self.sinks)
-            proc.restore_stream_state(state)
+            try:
+                proc.restore_stream_state(state)
+            except ValueError as exc:
+                raise ValueError(f"cannot resume agent {agent!r}: {exc}") from None
             self.agents.add(proc)
             log.info(
                 "resumed agent %s at %d samples (last seq %s)",
@@ -121,6 +132,9 @@ class LearnerService:
             self._subs.append(
                 self.session.declare_subscriber(f"hsmc/{self.pattern}/truth", self._on_truth)
             )
+        self._subs.append(  # publishers' end-of-stream markers
+            self.session.declare_subscriber(f"hsmc/{self.pattern}/end", self._on_end)
+        )
         # a channel (not a callback) queryable: queries are answered on our thread
         self._queryable = self.session.declare_queryable(
             f"hsmc/{self.pattern}/model", zenoh.handlers.FifoChannel(64)
@@ -173,6 +187,9 @@ class LearnerService:
     def _on_truth(self, sample: Any) -> None:
         self._enqueue("truth", sample)
 
+    def _on_end(self, sample: Any) -> None:
+        self._enqueue("end", sample)
+
     def _declare_agent(self, agent: str) -> None:
         import zenoh
 
@@ -187,7 +204,7 @@ class LearnerService:
         # news arrives asynchronously after the declaration, so the first estimates could be
         # dropped at the source. Give it a moment (once per agent) when nobody is known yet.
         deadline = time.monotonic() + MATCH_WAIT
-        while not est.matching_status and time.monotonic() < deadline:
+        while not est.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.005)
 
     @property
@@ -217,8 +234,19 @@ class LearnerService:
             if encoding.startswith(OVERSIZE):
                 log.warning("agent %s: oversize truth message dropped", agent)
             else:
-                self.agents.truth(agent, payload, encoding)
+                ev = self.agents.truth(agent, payload, encoding)
+                if ev is not None and agent in self._pubs:
+                    self._publish_events(agent, [ev])
             return 0
+        if kind == "end":
+            self._end_marker(agent, payload)
+            return 0
+        if encoding.startswith(OVERSIZE) and agent not in self.processors:
+            log.warning("agent %s (not created): oversize message dropped", agent)
+            return 0
+        if not encoding.startswith(OVERSIZE):
+            if self.agents.admit(agent, payload, encoding) is None:
+                return 0
         proc = self.processor(agent)
         if encoding.startswith(OVERSIZE):
             size = int(encoding.rpartition(";")[2])
@@ -236,17 +264,36 @@ class LearnerService:
             self._publish_events(agent, [{"kind": ERROR, "agent": agent, "reason": repr(exc)}])
             return 0
         if res.batch is not None:
-            self._pubs[agent][0].put(res.payload, encoding=res.encoding)
+            for part in res.parts or [res.payload]:
+                self._pubs[agent][0].put(part, encoding=res.encoding)
         if res.events:
             self._publish_events(agent, res.events)
         return 0 if res.batch is None else len(res.batch)
+
+    def _end_marker(self, agent: str, payload: bytes) -> None:
+        """``hsmc/<agent>/end``: ``{"last_seq": N}`` from a publisher that has finished."""
+        proc = self.processors.get(agent)
+        try:
+            obj = wire.json_codec.loads(payload)
+            last = obj["last_seq"]
+            if isinstance(last, bool) or not isinstance(last, int) or not 0 <= last <= wire.SEQ_MAX:
+                raise ValueError
+        except (ValueError, KeyError):
+            log.warning("agent %s: malformed end marker ignored (expected {\"last_seq\": N})",
+                        agent)
+            return
+        if proc is None:
+            log.warning("agent %s: end of stream at seq %d but none of its samples arrived",
+                        agent, last)
+            return
+        self._publish_events(agent, [proc.end_of_stream(last)])
 
     def _flush_drops(self) -> None:
         with self._drops_lock:
             drops, self._drops = self._drops, {}
         for agent, n in drops.items():
-            if not agent:
-                log.warning("queue full: dropped %d message(s) without an agent id", n)
+            if not agent or agent not in self.processors:  # drops never create an agent
+                log.warning("queue full: dropped %d message(s) of %r (no agent yet)", n, agent)
                 continue
             proc = self.processor(agent)
             self._publish_events(agent, [proc.report_dropped(n)])
@@ -272,7 +319,8 @@ class LearnerService:
     def model(self, agent: str) -> dict[str, Any]:
         """The model snapshot summary answered on ``hsmc/<agent>/model``."""
         proc = self.processors[agent]
-        return {"agent": agent, **proc.learner.summary(), "stream": proc.counters.as_dict()}
+        return {"agent": agent, **proc.learner.summary(), "stream": proc.counters.as_dict(),
+                "last_seq": proc.last_seq}
 
     @property
     def n_samples(self) -> int:
@@ -323,29 +371,17 @@ class LearnerService:
         return self.report()
 
     def shutdown(self) -> None:
-        """Stop accepting, learn what is already queued (bounded), flush, checkpoint, close."""
-        for sub in self._subs:
-            sub.undeclare()
-        self._subs.clear()
+        """Learn what is already queued (bounded), flush, checkpoint, close. The
+        subscribers stay declared until the end, so what arrives meanwhile is counted: the
+        samples seen and not learned are reported per agent as ``unlearned`` (seq gap from
+        the last learned sample to the highest seq seen)."""
         deadline = time.monotonic() + DRAIN_SECONDS
         while time.monotonic() < deadline:
             item = self._take(0)
             if item is None:
                 break
             self.handle(*item)
-        left = 0
-        while True:  # what the drain could not learn in time is dropped -- and counted
-            item = self._take(0)
-            if item is None:
-                break
-            kind, key = item[0], item[1]
-            if kind == "samples":
-                left += 1
-                agent = agent_of(key, kind)
-                self._drops[agent] = self._drops.get(agent, 0) + 1
-        if left:
-            log.warning("shutdown: %d queued message(s) not learned (counted as dropped)", left)
-        self._flush_drops()
+        left = self._count_unlearned()
         for s in self.sinks:
             try:
                 s.close()
@@ -358,6 +394,14 @@ class LearnerService:
             # zenoh has no flush: closing right after the last put can discard messages
             # still in the transmit queue (seen through a router), so linger briefly.
             time.sleep(LINGER_SECONDS)
+            for sub in self._subs:
+                sub.undeclare()
+            self._subs.clear()
+            left += self._count_unlearned()
+            if left:
+                log.warning("shutdown: %d queued message(s) not learned (counted as dropped "
+                            "and their samples as unlearned)", left)
+            self._flush_drops()
             for est, ev, token in self._pubs.values():
                 est.undeclare()
                 ev.undeclare()
@@ -366,6 +410,32 @@ class LearnerService:
             for ent in self._entities:
                 ent.undeclare()
             self._entities.clear()
+
+    def _count_unlearned(self) -> int:
+        """Empty the queue without learning: count messages as dropped and their samples
+        (by seq, past the last learned one) as unlearned. Returns the messages."""
+        left = 0
+        top: dict[str, int] = {}
+        while (item := self._take(0)) is not None:
+            kind, key, payload, encoding = item
+            if kind != "samples":
+                continue
+            left += 1
+            agent = agent_of(key, kind)
+            with self._drops_lock:
+                self._drops[agent] = self._drops.get(agent, 0) + 1
+            try:
+                seq = wire.decode_samples(payload, encoding).seq
+            except ValueError:
+                continue
+            top[agent] = max(top.get(agent, -1), int(seq.max()))
+        for agent, hi in top.items():
+            proc = self.processors.get(agent)
+            if proc is None or proc.last_seq is None:
+                continue
+            if proc.last_seq < hi <= proc.last_seq + MAX_SEQ_JUMP:
+                proc.counters.unlearned += hi - proc.last_seq
+        return left
 
     def report(self) -> dict[str, Any]:
         return self.agents.report(time.monotonic() - self.started)

@@ -13,12 +13,17 @@ from typing import Any
 import numpy as np
 
 from .. import wire
-from ..events import DROPPED, GAP, MALFORMED, RECLUSTER, REORDERED
+from ..events import DROPPED, END, EPISODE, GAP, MALFORMED, RECLUSTER, REORDERED
 from ..types import SampleBatch
 
-__all__ = ["AgentProcessor", "Agents", "Result", "Counters"]
+__all__ = ["AgentProcessor", "Agents", "Result", "Counters", "MAX_SEQ_JUMP", "MAX_AGENTS"]
 
 log = logging.getLogger(__name__)
+
+# A forward seq jump larger than this is not a gap but a new episode (the stream was
+# renumbered): one sample can never move the resume point further than this.
+MAX_SEQ_JUMP = 2**24
+MAX_AGENTS = 256  # default cap on the agents one learner process serves
 
 
 @dataclass
@@ -33,6 +38,23 @@ class Counters:
     missing: int = 0  # seq numbers skipped by those jumps
     reordered: int = 0  # samples whose seq is not above the previous maximum
     skipped: int = 0  # samples already in a resumed checkpoint
+    episodes: int = 0  # stream restarts (seq back to its episode's start, or a huge jump)
+    truth_malformed: int = 0  # truth messages rejected by validation
+    unlearned: int = 0  # samples seen at shutdown (or reported by an end marker), not learned
+
+    @classmethod
+    def from_dict(cls, d: Any) -> Counters:
+        """Counters from a checkpoint (ValueError naming the field when damaged)."""
+        if not isinstance(d, dict):
+            raise ValueError("stream counters: expected an object")
+        out = cls()
+        for k, v in d.items():
+            if k not in out.__dict__:
+                raise ValueError(f"stream counters: unknown field {k!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"stream counters: field {k!r} must be an integer >= 0")
+            setattr(out, k, v)
+        return out
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -47,6 +69,7 @@ class Result:
     payload: bytes = b""
     encoding: str = ""
     events: list[dict[str, Any]] = field(default_factory=list)
+    parts: list[bytes] = field(default_factory=list)  # the estimates, as published
 
 
 class AgentProcessor:
@@ -62,7 +85,8 @@ class AgentProcessor:
         self.learner = learner
         self.sinks = list(sinks)
         self.counters = Counters()
-        self.last_seq: int | None = None
+        self.last_seq: int | None = None  # highest seq of the current episode
+        self.episode_start: int | None = None  # first seq of the current episode
         self.dims: tuple[int, int] | None = None
         self.skip_until: int | None = None
 
@@ -71,14 +95,35 @@ class AgentProcessor:
         """JSON-able stream state saved next to the learner snapshot."""
         return {
             "last_seq": self.last_seq,
+            "episode_start": self.episode_start,
             "dims": list(self.dims) if self.dims else None,
             "counters": self.counters.as_dict(),
         }
 
     def restore_stream_state(self, state: dict[str, Any]) -> None:
-        self.last_seq = state.get("last_seq")
-        self.dims = tuple(state["dims"]) if state.get("dims") else None
-        self.counters = Counters(**state.get("counters", {}))
+        """Restore ``stream_state()``; ValueError naming the field if it is damaged."""
+
+        def seq_field(name: str) -> int | None:
+            v = state.get(name)
+            if v is None:
+                return None
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= wire.SEQ_MAX:
+                raise ValueError(f"stream state: {name!r} must be an integer in 0..2^53-1")
+            return v
+
+        last, start = seq_field("last_seq"), seq_field("episode_start")
+        if start is not None and (last is None or start > last):
+            raise ValueError("stream state: 'episode_start' is above 'last_seq'")
+        dims = state.get("dims")
+        if dims is not None and not (
+            isinstance(dims, list) and len(dims) == 2
+            and all(isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= wire.MAX_DIM
+                    for d in dims)
+        ):
+            raise ValueError(f"stream state: 'dims' must be two integers in 1..{wire.MAX_DIM}")
+        self.counters = Counters.from_dict(state.get("counters", {}))
+        self.last_seq, self.episode_start = last, start
+        self.dims = tuple(dims) if dims else None  # type: ignore[assignment]
         self.skip_until = self.last_seq
 
     # -- the step -----------------------------------------------------------------------
@@ -103,10 +148,37 @@ class AgentProcessor:
         return self._event(DROPPED, messages=n_messages, total=self.counters.dropped)
 
     def _check_seq(self, seq: np.ndarray, events: list[dict[str, Any]]) -> None:
-        prev = np.empty(len(seq), dtype=np.int64)
-        prev[0] = seq[0] - 1 if self.last_seq is None else self.last_seq
-        # running maximum before each sample: a sample at or below it arrived out of order
-        np.maximum.accumulate(np.concatenate([[prev[0]], seq[:-1]]), out=prev)
+        """Gaps, reorders and episodes of the samples just learned (the wire contract's
+        rule): within an episode, a seq at or below the running maximum is reordered and a
+        forward jump is a gap; a seq at or below the episode's first seq, or a forward jump
+        beyond MAX_SEQ_JUMP, starts a new episode -- reported once, counting nothing lost."""
+        pos, n = 0, len(seq)
+        while pos < n:
+            if self.last_seq is None or self.episode_start is None:
+                if self.last_seq is not None:  # resumed from an old checkpoint
+                    self.episode_start = min(int(seq[pos]), self.last_seq)
+                else:
+                    self.episode_start, self.last_seq = int(seq[pos]), int(seq[pos]) - 1
+            rest = seq[pos:]
+            prev = np.empty(len(rest), dtype=np.int64)
+            np.maximum.accumulate(np.concatenate([[self.last_seq], rest[:-1]]), out=prev)
+            np.maximum(prev, self.last_seq, out=prev)
+            restart = (rest <= self.episode_start) & (prev >= self.episode_start)
+            restart |= rest - prev > MAX_SEQ_JUMP
+            cut = int(restart.argmax()) if restart.any() else len(rest)
+            self._count_seq(rest[:cut], prev[:cut], events)
+            if cut == len(rest):
+                break
+            first = int(rest[cut])
+            self.counters.episodes += 1
+            events.append(self._event(EPISODE, seq=first, previous_last_seq=self.last_seq,
+                                      total=self.counters.episodes))
+            self.episode_start, self.last_seq = first, first - 1
+            pos += cut
+
+    def _count_seq(self, seq: np.ndarray, prev: np.ndarray, events: list[dict[str, Any]]) -> None:
+        if not len(seq):
+            return
         reordered = int(np.count_nonzero(seq <= prev))
         jumps = seq - prev - 1
         gap_mask = jumps > 0
@@ -118,8 +190,20 @@ class AgentProcessor:
             missing = int(jumps[gap_mask].sum())
             self.counters.missing += missing
             events.append(self._event(GAP, missing=missing, seq=int(seq[gap_mask][0])))
-        top = int(seq.max())
-        self.last_seq = top if self.last_seq is None else max(self.last_seq, top)
+        self.last_seq = max(int(self.last_seq), int(seq.max()))  # type: ignore[arg-type]
+
+    def end_of_stream(self, last_seq: int) -> dict[str, Any]:
+        """The publisher's end marker: the samples it published after the last one learned
+        (a lost tail) are counted as missing and as unlearned."""
+        lost = 0
+        if self.last_seq is not None and self.last_seq < last_seq <= self.last_seq + MAX_SEQ_JUMP:
+            lost = last_seq - self.last_seq
+            self.counters.missing += lost
+            self.counters.unlearned += lost
+            self.counters.gaps += 1
+            log.warning("agent %s: end of stream at seq %d, %d sample(s) never arrived",
+                        self.agent, last_seq, lost)
+        return self._event(END, last_seq=last_seq, lost=lost)
 
     def process(self, payload: bytes, encoding: str) -> Result:
         """Handle one sample message. Never raises on bad input: it becomes an event."""
@@ -133,7 +217,11 @@ class AgentProcessor:
             reason = f"dimension change: motor/sensor {dims} after {self.dims}"
             return Result(None, events=[self.reject(reason, len(payload))])
         if self.skip_until is not None:
+            # the replay of what the checkpoint holds is skipped; a seq below the episode's
+            # start is a new episode, learned
             keep = batch.seq > self.skip_until
+            if self.episode_start is not None:
+                keep |= batch.seq < self.episode_start
             if not keep.all():
                 self.counters.skipped += int((~keep).sum())
                 if not keep.any():
@@ -151,10 +239,11 @@ class AgentProcessor:
         self._check_seq(batch.seq, events)
         self.counters.samples += len(batch)
         self.counters.batches += 1
-        out = wire.encode_estimates(batch, est, reply_enc)
+        parts = wire.encode_estimate_parts(batch, est, reply_enc)
         for s in self.sinks:
             s.on_samples(self.agent, batch, payload, encoding)
-            s.on_estimates(self.agent, batch, est, out, reply_enc)
+            for sub, sub_est, out in parts:
+                s.on_estimates(self.agent, sub, sub_est, out, reply_enc)
         for ev in self.learner.pop_events():
             ev = {**ev, "agent": self.agent}
             events.append(ev)
@@ -162,7 +251,8 @@ class AgentProcessor:
                 s.on_event(self.agent, ev)
                 if ev.get("kind") == RECLUSTER:
                     s.on_recluster(self.agent, self.learner)
-        return Result(batch, est, out, reply_enc, events)
+        payloads = [p[2] for p in parts]
+        return Result(batch, est, payloads[0], reply_enc, events, payloads)
 
 
 class Agents:
@@ -171,10 +261,19 @@ class Agents:
     No zenoh: the live service and offline learning (``hsmc learn --input``) dispatch
     through the same object."""
 
-    def __init__(self, learner_factory: Callable[[str], Any], sinks: Sequence[Any] = ()) -> None:
+    def __init__(
+        self,
+        learner_factory: Callable[[str], Any],
+        sinks: Sequence[Any] = (),
+        max_agents: int = MAX_AGENTS,
+    ) -> None:
         self.learner_factory = learner_factory
         self.sinks = list(sinks)
+        self.max_agents = max_agents
+        self.refused: dict[str, int] = {}  # agent -> sample messages refused (over the cap)
+        self.orphan_malformed: dict[str, int] = {}  # malformed first messages: no agent made
         self.processors: dict[str, AgentProcessor] = {}
+        self.orphan_truth_malformed: dict[str, int] = {}
 
     def add(self, proc: AgentProcessor) -> None:
         """An agent restored from a checkpoint."""
@@ -190,15 +289,57 @@ class Agents:
             log.info("new agent %s", agent)
         return proc
 
-    def truth(self, agent: str, payload: bytes, encoding: str) -> None:
-        """Ground truth: decoded and handed to the sinks (never learned)."""
+    def admit(self, agent: str, payload: bytes, encoding: str) -> AgentProcessor | None:
+        """The processor for a sample message of ``agent``; a new agent is created only by
+        a valid message and only below ``max_agents`` (otherwise the message is counted --
+        ``refused`` or malformed -- and None returned)."""
+        proc = self.processors.get(agent)
+        if proc is not None:
+            return proc
+        try:
+            wire.decode_samples(payload, encoding)
+        except ValueError as exc:
+            n = self.orphan_malformed[agent] = self.orphan_malformed.get(agent, 0) + 1
+            if n == 1 or n % 1000 == 0:
+                log.warning("agent %s (not created): malformed message (%d so far): %s",
+                            agent, n, exc)
+            return None
+        if len(self.processors) >= self.max_agents:
+            n = self.refused[agent] = self.refused.get(agent, 0) + 1
+            if n == 1:
+                log.warning("agent %s refused: already serving --max-agents %d agents; run "
+                            "another learner (e.g. --agents PATTERN) or raise --max-agents",
+                            agent, self.max_agents)
+            return None
+        return self.get(agent)
+
+    def truth(self, agent: str, payload: bytes, encoding: str) -> dict[str, Any] | None:
+        """Ground truth: decoded and handed to the sinks (never learned). A bad truth
+        message is counted (``truth_malformed``) and reported like a bad sample; returns
+        that event (None when the truth was good)."""
         try:
             truth = wire.decode_truth(payload, encoding)
         except ValueError as exc:
-            log.warning("agent %s: bad truth message: %s", agent, exc)
-            return
+            proc = self.processors.get(agent)
+            if proc is None:  # no agent is created by a bad message
+                self.orphan_truth_malformed[agent] = self.orphan_truth_malformed.get(agent, 0) + 1
+                n = self.orphan_truth_malformed[agent]
+            else:
+                proc.counters.truth_malformed += 1
+                n = proc.counters.truth_malformed
+            if n == 1 or n % 1000 == 0:
+                log.warning("agent %s: bad truth message (%d so far): %s", agent, n, exc)
+            if proc is None:
+                return None
+            ev = {"kind": MALFORMED, "agent": agent, "sample": int(proc.learner.n_samples),
+                  "channel": "truth", "reason": str(exc), "bytes": len(payload),
+                  "total": n}
+            for s in self.sinks:
+                s.on_event(agent, ev)
+            return ev
         for s in self.sinks:
             s.on_truth(agent, truth, payload, encoding)
+        return None
 
     @property
     def n_samples(self) -> int:
@@ -207,7 +348,7 @@ class Agents:
     def report(self, seconds: float) -> dict[str, Any]:
         """The run's report: samples learned, seconds, and per agent its stream counters
         and model summary."""
-        return {
+        out: dict[str, Any] = {
             "samples": self.n_samples,
             "seconds": round(max(seconds, 1e-9), 3),
             "agents": {
@@ -215,3 +356,11 @@ class Agents:
                 for a, p in self.processors.items()
             },
         }
+        if self.refused:
+            out["refused"] = {"agents": len(self.refused), "messages": sum(self.refused.values()),
+                              "max_agents": self.max_agents}
+        if self.orphan_malformed:
+            out["malformed_without_agent"] = dict(sorted(self.orphan_malformed.items())[:100])
+        if self.orphan_truth_malformed:
+            out["truth_malformed_without_agent"] = dict(self.orphan_truth_malformed)
+        return out

@@ -49,6 +49,14 @@ def register(subparsers: Any) -> None:
         metavar="S",
         help="wait up to S seconds for a subscriber before publishing (default 10)",
     )
+    p.add_argument(
+        "--linger",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="at the end, wait up to S seconds for a learner to acknowledge the last sample "
+        "(default 10; 0: do not wait)",
+    )
     add_zenoh_args(p)
     p.set_defaults(func=run)
 
@@ -67,10 +75,16 @@ def publish_sim(
     truth: bool = True,
     wait_subscriber: float = 10.0,
     overrides: dict[str, Any] | None = None,
+    linger: float = 10.0,
+    report: dict[str, Any] | None = None,
 ) -> int:
     """Publish until ``steps`` samples or ``stop``; returns the number published.
 
-    Pacing uses an absolute schedule (no drift from sleep overshoot).
+    Pacing uses an absolute schedule (no drift from sleep overshoot). At the end an
+    end-of-stream marker ``{"last_seq": N}`` goes to ``hsmc/<agent>/end`` (a learner counts
+    a tail that never arrived) and, while a subscriber is matched, the publisher waits up
+    to ``linger`` seconds for a learner's model to acknowledge seq N (``report``, if given,
+    receives ``acknowledged``).
     """
     import zenoh
 
@@ -84,14 +98,23 @@ def publish_sim(
     block = zenoh.CongestionControl.BLOCK
     pub = session.declare_publisher(f"hsmc/{agent}/samples", encoding=enc, congestion_control=block)
     tpub = session.declare_publisher(f"hsmc/{agent}/truth", encoding=tenc, congestion_control=block)
+    endpub = session.declare_publisher(
+        f"hsmc/{agent}/end", encoding=wire.JSON_ENCODING, congestion_control=block
+    )
     token = session.liveliness().declare_token(f"hsmc/{agent}/alive/sim")
     sent = 0
+    last_seq = -1
     try:
         deadline = time.monotonic() + wait_subscriber
-        while not pub.matching_status and time.monotonic() < deadline and not stop.is_set():
+        while (
+            not pub.matching_status.matching
+            and time.monotonic() < deadline
+            and not stop.is_set()
+        ):
             time.sleep(0.01)
-        if not pub.matching_status:
-            log.warning("no subscriber on hsmc/%s/samples yet; publishing anyway", agent)
+        if not pub.matching_status.matching:
+            log.warning("no subscriber on hsmc/%s/samples after %.1f s; publishing anyway "
+                        "(samples nobody receives are lost)", agent, wait_subscriber)
         t0 = time.monotonic()
         while not stop.is_set() and (steps is None or sent < steps):
             n = batch if steps is None else min(batch, steps - sent)
@@ -100,16 +123,45 @@ def publish_sim(
             if truth:
                 tpub.put(wire.encode_truth(TruthBatch(c.seq, c.config, c.d, c.phi), tenc))
             sent += n
+            last_seq = int(c.seq[-1])
             if rate:
                 delay = t0 + sent / rate - time.monotonic()
                 if delay > 0:
                     stop.wait(delay)
+        if last_seq >= 0:
+            endpub.put(json.dumps({"last_seq": last_seq, "published": sent}))
+            acked = _await_ack(session, agent, last_seq, linger, pub)
+            if report is not None:
+                report["acknowledged"] = acked
     finally:
         time.sleep(0.3)  # zenoh has no flush: let queued messages leave before closing
         token.undeclare()
         pub.undeclare()
         tpub.undeclare()
+        endpub.undeclare()
     return sent
+
+
+def _await_ack(session: Any, agent: str, last_seq: int, linger: float, pub: Any) -> bool | None:
+    """Poll ``hsmc/<agent>/model`` until a learner reports ``last_seq`` (True), or give up
+    after ``linger`` seconds (False, with a warning); None when nobody subscribes."""
+    if linger <= 0 or not pub.matching_status.matching:
+        return None
+    deadline = time.monotonic() + linger
+    seen = None
+    while time.monotonic() < deadline:
+        for reply in session.get(f"hsmc/{agent}/model", timeout=1.0):
+            try:
+                seen = json.loads(reply.ok.payload.to_string()).get("last_seq")
+            except Exception:  # an error reply or a foreign answer: keep waiting
+                continue
+            if isinstance(seen, int) and seen >= last_seq:
+                return True
+        time.sleep(0.05)
+    log.warning("no learner acknowledged seq %d within %.1f s (last acknowledged: %s); the "
+                "tail may be lost -- the learner counts it from the end marker", last_seq,
+                linger, seen)
+    return False
 
 
 def run(args: argparse.Namespace) -> int:
@@ -132,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
         overrides = {"sigma_m": args.sigma_m} if args.sigma_m is not None else {}
         if args.phases:
             overrides["phases"] = parse_phases(args.phases)
+        extra: dict[str, Any] = {}
         sent = publish_sim(
             session,
             stop,
@@ -145,10 +198,13 @@ def run(args: argparse.Namespace) -> int:
             truth=not args.no_truth,
             wait_subscriber=args.wait_subscriber,
             overrides=overrides,
+            linger=args.linger,
+            report=extra,
         )
         dt = time.monotonic() - t0
         log.info("published %d samples on hsmc/%s/samples in %.2f s", sent, args.agent, dt)
-        print(json.dumps({"agent": args.agent, "published": sent, "seconds": round(dt, 3)}))
+        print(json.dumps({"agent": args.agent, "published": sent, "seconds": round(dt, 3),
+                          **extra}))
     finally:
         session.close()
     return 0

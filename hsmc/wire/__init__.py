@@ -8,8 +8,10 @@ reason on malformed input -- the service counts, reports and drops such messages
 
 from __future__ import annotations
 
+import functools
 import json
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -37,6 +39,9 @@ __all__ = [
     "MAX_PAYLOAD_BYTES",
     "MAX_BATCH",
     "MAX_DIM",
+    "SEQ_MAX",
+    "MAX_REPLY_BYTES",
+    "encode_estimate_parts",
     "codec_of",
     "reply_encoding",
     "decode_samples",
@@ -54,6 +59,33 @@ __all__ = [
 MAX_PAYLOAD_BYTES = 16 * 1024 * 1024  # larger messages are rejected as oversize
 MAX_BATCH = 100_000  # samples per message
 MAX_DIM = 1024  # motor / sensor dimension
+SEQ_MAX = json_codec.SEQ_MAX  # seq range: 0..2^53-1
+MAX_REPLY_BYTES = 4 * 1024 * 1024  # estimates for one message are split into parts this size
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _guard(fn: _F) -> _F:
+    """Every decoder failure is a ValueError with a short reason: whatever the bytes do to
+    the parsers (deep nesting, huge numbers, odd types), the caller counts one malformed
+    message and carries on."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except ValueError:
+            raise
+        except (TypeError, KeyError, IndexError, AttributeError, OverflowError,
+                RecursionError, MemoryError, UnicodeError) as exc:
+            raise ValueError(f"malformed message ({type(exc).__name__}: {exc})"[:200]) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _check_seq_range(seq: np.ndarray) -> None:
+    if len(seq) and (int(seq.min()) < 0 or int(seq.max()) > SEQ_MAX):
+        raise ValueError("field 'seq': expected integers in 0..2^53-1")
 
 
 def _is_json(payload: bytes, encoding: str, message: str) -> bool:
@@ -71,6 +103,7 @@ def _check_rows(arr: np.ndarray, name: str) -> None:
         raise ValueError(f"field {name!r}: non-finite value")
 
 
+@_guard
 def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     """Decode and validate a sample message (one sample or a batch)."""
     if _is_json(payload, encoding, "SampleBatch"):
@@ -94,6 +127,7 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
         raise ValueError("empty batch")
     if n > MAX_BATCH:
         raise ValueError(f"oversize batch ({n} samples > {MAX_BATCH})")
+    _check_seq_range(seq)
     _check_rows(motor, "motor")
     _check_rows(sensor, "sensor")
     if not np.all(np.isfinite(t)):
@@ -126,6 +160,7 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
     )
 
 
+@_guard
 def decode_truth(payload: bytes, encoding: str) -> TruthBatch:
     """Decode a ground-truth message."""
     if _is_json(payload, encoding, "TruthBatch"):
@@ -133,8 +168,16 @@ def decode_truth(payload: bytes, encoding: str) -> TruthBatch:
     else:
         f = decode_fields("TruthBatch", payload)
         seq, config, d, phi = f["seq"], f["config"], f["d"], f["phi"]
+        # d and phi are the simulator's: optional for anyone else's truth
+        d = d if len(d) else np.full(len(seq), np.nan)
+        phi = phi if len(phi) else np.full(len(seq), np.nan)
         if not len(seq) == len(config) == len(d) == len(phi):
             raise ValueError("truth fields differ in length")
+    if len(seq) == 0:
+        raise ValueError("empty truth message")
+    if len(seq) > MAX_BATCH:
+        raise ValueError(f"oversize batch ({len(seq)} samples > {MAX_BATCH})")
+    _check_seq_range(seq)
     return TruthBatch(seq=seq, config=config, d=d, phi=phi)
 
 
@@ -172,6 +215,42 @@ def encode_estimates(batch: SampleBatch, est: Any, encoding: str) -> bytes:
     )
 
 
+def encode_estimate_parts(
+    batch: SampleBatch, est: Any, encoding: str
+) -> list[tuple[SampleBatch, Any, bytes]]:
+    """``encode_estimates`` split into consecutive parts of whole samples, each about
+    ``MAX_REPLY_BYTES`` at most (one part for ordinary batches): a 100 000-sample batch with
+    hundreds of contexts gives several well-formed messages, never one beyond the decoders'
+    16 MiB limit. Returns (rows of the batch, their estimates, the encoded part)."""
+    n = len(batch)
+    n_ids = len(np.asarray(est.context_ids))
+    levels = np.asarray(est.contexts).reshape(n, -1).shape[1]
+    width = 4 + levels + n_ids  # numbers per sample
+    per_sample = width * (8 if codec_of(encoding, b"{") == "protobuf" else 32) + 64
+    step = max(1, MAX_REPLY_BYTES // per_sample)
+    if n <= step:
+        return [(batch, est, encode_estimates(batch, est, encoding))]
+    parts = []
+    for a in range(0, n, step):
+        rows = slice(a, min(n, a + step))
+        sub = SampleBatch(batch.seq[rows], batch.t[rows], batch.motor[rows], batch.sensor[rows])
+        sub_est = _rows_of(est, rows, n)
+        parts.append((sub, sub_est, encode_estimates(sub, sub_est, encoding)))
+    return parts
+
+
+def _rows_of(est: Any, rows: slice, n: int) -> Any:
+    """The estimate of rows ``rows`` (every per-sample array sliced; context_ids kept)."""
+    import copy
+
+    out = copy.copy(est)
+    for name, value in vars(est).items():
+        if name != "context_ids" and isinstance(value, np.ndarray) and len(value) == n:
+            object.__setattr__(out, name, value[rows])
+    return out
+
+
+@_guard
 def decode_estimates(payload: bytes, encoding: str) -> dict[str, np.ndarray]:
     """Estimates as arrays: seq, t, state (n,), contexts (n, levels), context_ids (K,),
     posterior (n, K), surprise (n,)."""
@@ -218,6 +297,7 @@ def encode_event(event: dict[str, Any], encoding: str = JSON_ENCODING) -> bytes:
     )
 
 
+@_guard
 def decode_event(payload: bytes, encoding: str) -> dict[str, Any]:
     """Inverse of ``encode_event``."""
     if codec_of(encoding, payload, "hsmc.Event") == "json":

@@ -14,15 +14,29 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["loads", "dumps", "samples_fields", "truth_fields", "estimates_json", "estimates_fields"]
+__all__ = [
+    "SEQ_MAX", "loads", "dumps", "samples_fields", "truth_fields", "estimates_json",
+    "estimates_fields",
+]
+
+
+SEQ_MAX = 2**53 - 1  # seq is an integer in 0..SEQ_MAX (exact in every JSON implementation)
 
 
 def loads(payload: bytes) -> dict[str, Any]:
-    """Parse a JSON object; ValueError (short reason) for anything else."""
+    """Parse a UTF-8 JSON object; ValueError (short reason) for anything else -- including
+    UTF-16/32 text, nesting too deep for the parser and numbers too large for a float."""
     try:
-        obj = json.loads(bytes(payload))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"bad JSON: {exc.msg if hasattr(exc, 'msg') else exc}") from None
+        text = bytes(payload).decode("utf-8")
+        obj = json.loads(text)
+    except UnicodeDecodeError:
+        raise ValueError("bad JSON: not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"bad JSON: {exc.msg}") from None
+    except RecursionError:
+        raise ValueError("bad JSON: nested too deeply") from None
+    except (ValueError, OverflowError) as exc:  # e.g. a number with too many digits
+        raise ValueError(f"bad JSON: {exc}") from None
     if not isinstance(obj, dict):
         raise ValueError("bad JSON: expected an object")
     return obj
@@ -42,19 +56,41 @@ def _get(obj: dict[str, Any], name: str) -> Any:
     return obj[name]
 
 
+def _no_bools(value: Any, name: str) -> None:
+    """Reject ``true``/``false`` anywhere in a numeric field (numpy would read them as 1/0);
+    iterative, so any nesting depth is safe."""
+    todo = [value]
+    while todo:
+        v = todo.pop()
+        if isinstance(v, bool):
+            raise ValueError(f"field {name!r}: expected numbers, got a boolean")
+        if isinstance(v, list):
+            todo.extend(v)
+
+
+def _numbers(value: Any, name: str) -> np.ndarray:
+    """``value`` (a number or nested lists of numbers) as a float array: strings, booleans,
+    nulls, objects, ragged lists and numbers beyond float range are rejected."""
+    try:
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "iuf":
+            raise ValueError
+        arr = arr.astype(np.float64)
+    except (TypeError, ValueError, OverflowError, RecursionError):
+        raise ValueError(f"field {name!r}: expected numbers") from None
+    return arr
+
+
 def _rows(value: Any, name: str, n: int, single: bool) -> np.ndarray:
     """A vector field as an (n, dim) float array: a number or list per sample."""
-    try:
-        if single:
-            arr = np.atleast_1d(np.asarray(value, dtype=np.float64))[None, :]
-        else:
-            if not isinstance(value, list):
-                raise ValueError
-            arr = np.asarray(value, dtype=np.float64)
-            if arr.ndim == 1:
-                arr = arr[:, None]
-    except (TypeError, ValueError):
-        raise ValueError(f"field {name!r}: expected numbers") from None
+    if single:
+        arr = np.atleast_1d(_numbers(value, name))[None, :]
+    else:
+        if not isinstance(value, list):
+            raise ValueError(f"field {name!r}: expected numbers")
+        arr = _numbers(value, name)
+        if arr.ndim == 1:
+            arr = arr[:, None]
     if arr.ndim != 2:
         raise ValueError(f"field {name!r}: expected one flat vector per sample")
     if arr.shape[0] != n:
@@ -73,18 +109,26 @@ def _column(value: Any, name: str, dtype: type, single: bool) -> np.ndarray:
         ):
             raise TypeError
         return np.asarray(value, dtype=dtype)
-    except (TypeError, ValueError, OverflowError):
+    except (TypeError, ValueError, OverflowError, RecursionError):
         kind = "a number" if single else "a list of numbers"
         raise ValueError(f"field {name!r}: expected {kind}") from None
 
 
 def _seq(obj: dict[str, Any]) -> tuple[np.ndarray, bool]:
+    """The seq column: integers in 0..SEQ_MAX (``7`` or ``7.0``; not ``1e300``, ``-1``,
+    ``2**63``, ``"7"`` or ``true``)."""
     raw = _get(obj, "seq")
     single = not isinstance(raw, list)
-    seq_f = _column(raw, "seq", np.float64, single)
-    if not np.all(np.isfinite(seq_f)) or np.any(seq_f != np.round(seq_f)):
-        raise ValueError("field 'seq': expected integers")
-    return seq_f.astype(np.int64), single
+    values = [raw] if single else raw
+    bad = "field 'seq': expected integers in 0..2^53-1"
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(bad)
+        if isinstance(v, float) and not (v.is_integer() and 0 <= v <= SEQ_MAX):
+            raise ValueError(bad)
+        if isinstance(v, int) and not 0 <= v <= SEQ_MAX:
+            raise ValueError(bad)
+    return np.asarray([int(v) for v in values], dtype=np.int64), single
 
 
 def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -94,21 +138,37 @@ def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     t = _column(_get(obj, "t"), "t", np.float64, single)
     if len(t) != len(seq):
         raise ValueError(f"field 't': {len(t)} entries for {len(seq)} samples")
+    raw = bytes(payload)
+    if b"true" in raw or b"false" in raw:  # rare: look for booleans numpy would accept
+        for name in ("motor", "sensor"):
+            _no_bools(_get(obj, name), name)
     motor = _rows(_get(obj, "motor"), "motor", len(seq), single)
     sensor = _rows(_get(obj, "sensor"), "sensor", len(seq), single)
     return seq, t, motor, sensor
 
 
 def truth_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(seq, config, d, phi) from a JSON truth message."""
+    """(seq, label, d, phi) from a JSON truth message: ``seq`` and an integer ``label``
+    (or ``config``, the simulator's name for it) per sample; ``d`` and ``phi`` are optional
+    (NaN when absent), any other field is ignored."""
     obj = loads(payload)
     seq, single = _seq(obj)
-    cols = [_column(_get(obj, k), k, np.float64, single) for k in ("config", "d", "phi")]
-    for k, c in zip(("config", "d", "phi"), cols, strict=True):
+    name = "label" if "label" in obj else "config"
+    if name not in obj:
+        raise ValueError("missing field 'label' (or 'config')")
+    label = _column(obj[name], name, np.float64, single)
+    if not np.all(np.isfinite(label)) or np.any(label != np.round(label)) or np.any(
+        np.abs(label) > SEQ_MAX
+    ):
+        raise ValueError(f"field {name!r}: expected integers")
+    cols = [label]
+    for k in ("d", "phi"):
+        cols.append(
+            _column(obj[k], k, np.float64, single) if k in obj else np.full(len(seq), np.nan)
+        )
+    for k, c in zip((name, "d", "phi"), cols, strict=True):
         if len(c) != len(seq):
             raise ValueError(f"field {k!r}: {len(c)} entries for {len(seq)} samples")
-    if not np.all(np.isfinite(cols[0])):
-        raise ValueError("field 'config': expected integers")
     return seq, cols[0].astype(np.int64), cols[1], cols[2]
 
 
