@@ -40,6 +40,12 @@ def open_summary(path: str) -> tuple[Any, Any]:
         summary = reader.get_summary()
     except Exception as exc:  # the mcap package raises many unrelated types
         f.close()
+        if "record has length" in str(exc):  # a summary offset into the void
+            raise McapFileError(
+                f"{path}: truncated MCAP file, no readable summary (was the recorder "
+                f"killed?); 'hsmc mcap recover {path} OUT.mcap' rewrites its complete chunks "
+                "into a readable file"
+            ) from None
         raise _fail(path, exc) from None
     if summary is None:
         f.close()
@@ -53,14 +59,16 @@ def iter_mcap(
     start_time: int | None = None,
     *,
     include_derived: bool = False,
-) -> Iterator[tuple[str, bytes, str, int]]:
+    publish_time: bool = False,
+) -> Iterator[Any]:
     """Yield ``(zenoh key, payload, zenoh encoding, log_time_ns)`` in log-time order.
 
     ``topics`` filters on MCAP topics (``/hsmc/a/samples``) or zenoh keys; ``start_time``
     skips messages logged before it; derived (viewer-only) channels are skipped unless
     ``include_derived``. Raises :class:`McapFileError` (a ``ValueError`` with a
     one-line message) on a missing, truncated or corrupt file, possibly after yielding the
-    messages before the damage.
+    messages before the damage. ``publish_time``: yield the message's publish time too, as
+    a fifth element.
     """
     f, reader = open_summary(path)
     wanted = None if topics is None else {"/" + t.lstrip("/") for t in topics}
@@ -77,7 +85,11 @@ def iter_mcap(
                     skip = is_derived(channel) and not include_derived
                     ke = (channel_key(channel), channel_encoding(channel, schema), skip)
                     cache[channel.id] = ke
-                if not ke[2]:
+                if ke[2]:
+                    continue
+                if publish_time:
+                    yield ke[0], message.data, ke[1], message.log_time, message.publish_time
+                else:
                     yield ke[0], message.data, ke[1], message.log_time
     except McapFileError:
         raise

@@ -68,6 +68,11 @@ def score(path: str, skip: float = 0.5) -> dict[str, Any]:
             bad += 1
     if not ests:
         raise ValueError(f"{path}: no estimates channel (record with hsmc learn --mcap)")
+    if not truth:
+        raise ValueError(
+            f"{path}: no truth channel to score against (hsmc learn --mcap records "
+            "hsmc/<agent>/truth when it is published; or record the run with hsmc record)"
+        )
     out: dict[str, Any] = {"file": path, "skip": skip, "undecodable": bad, "agents": {}}
     for agent, parts in sorted(ests.items()):
         if agent not in truth:
@@ -120,13 +125,21 @@ def run(args: argparse.Namespace) -> int:
             r["ari"][0] for r in res["agents"].values() if r["ari"] and r["ari"][0] is not None
         ]
         if not level1 or min(level1) < args.min_ari:
+            got = "no level-1 ARI" if not level1 else f"level-1 ARI {min(level1):.3f}"
+            print(f"hsmc score: FAIL: {got} below --min-ari {args.min_ari}", file=sys.stderr)
             return 3
     return 0
 
 
 def register(subparsers: Any) -> None:
     """Add ``hsmc score``."""
-    p = subparsers.add_parser("score", help="ARI of recorded estimates against recorded truth")
+    p = subparsers.add_parser(
+        "score",
+        help="ARI of recorded estimates against recorded truth",
+        description="Score a recording: the per-sample adjusted Rand index of the recorded "
+        "estimates against the recorded truth, per agent and level (exit 1 on a damaged "
+        "file or when there is no truth; exit 3 below --min-ari).",
+    )
     p.add_argument("file", metavar="FILE.mcap")
     p.add_argument("--skip", type=float, default=0.5, metavar="F",
                    help="ignore the first fraction F of the scored samples (default 0.5)")

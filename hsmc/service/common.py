@@ -4,6 +4,7 @@ the rerun / MCAP sinks a run asks for."""
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import textwrap
@@ -62,6 +63,18 @@ def learner_config(items: list[str]) -> Any:
         return LearnerConfig.from_items(items)
     except ValueError as exc:
         raise ValueError(f"--set: {exc}") from None
+    except TypeError:  # a value of the wrong type (e.g. n_prototypes=abc): name it
+        for item in items:
+            try:
+                LearnerConfig.from_items([item])
+            except (TypeError, ValueError):
+                key = item.partition("=")[0].strip().replace("-", "_")
+                default = getattr(LearnerConfig(), key, None)
+                raise ValueError(
+                    f"--set {item}: {key} expects {type(default).__name__} values such as "
+                    f"{key}={json.dumps(default)} (the learner fields are listed in --help)"
+                ) from None
+        raise ValueError("--set: values of the wrong type (see the fields in --help)") from None
 
 
 def _worker_init() -> None:

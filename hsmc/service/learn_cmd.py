@@ -134,7 +134,10 @@ def run_offline(
     agents = Agents(pool.new, sinks, args.max_agents or MAX_AGENTS)
     t0 = time.monotonic()
     try:
-        for key, payload, encoding, _t in iter_mcap(args.input):
+        timed = [s for s in sinks if hasattr(s, "set_times")]
+        for key, payload, encoding, log_t, pub_t in iter_mcap(args.input, publish_time=True):
+            for s in timed:  # recordings keep the input's log and publish times
+                s.set_times(log_t, pub_t)
             if stop is not None and stop.is_set():
                 log.warning("interrupted after %d samples", agents.n_samples)
                 break

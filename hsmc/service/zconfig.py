@@ -76,6 +76,8 @@ def make_config(args: argparse.Namespace) -> Any:
             conf.insert_json5("mode", json.dumps(args._zenoh_default_mode))
         if args.mode:
             conf.insert_json5("mode", json.dumps(args.mode))
+        for ep in (args.connect or []) + (args.listen or []):
+            _check_endpoint(ep)
         if args.connect:
             conf.insert_json5("connect/endpoints", json.dumps(args.connect))
         if args.listen:
@@ -90,6 +92,24 @@ def make_config(args: argparse.Namespace) -> Any:
     except zenoh.ZError as exc:
         raise ConfigError(f"zenoh config: {exc}".split(" at /")[0]) from None
     return conf
+
+
+_PORTED = ("tcp", "udp", "tls", "quic", "ws")
+
+
+def _check_endpoint(ep: str) -> None:
+    """An IP endpoint needs a port: ``tcp/127.0.0.1`` would be accepted by zenoh and then
+    never connect."""
+    proto, sep, rest = str(ep).partition("/")
+    if not sep or not rest:
+        raise ConfigError(f"endpoint {ep!r}: expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+    addr = rest.split("#")[0].split("?")[0]
+    if proto in _PORTED:
+        host, colon, port = addr.rpartition(":")
+        if not colon or not host or not port.isdigit() or not 0 <= int(port) < 65536:
+            raise ConfigError(
+                f"endpoint {ep!r}: no valid port (write e.g. {proto}/{addr or '127.0.0.1'}:7447)"
+            )
 
 
 def open_session(args: argparse.Namespace) -> Any:

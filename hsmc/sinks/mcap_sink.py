@@ -39,20 +39,30 @@ class McapSink:
         self._w = McapWriter(path)
         self._w.add_metadata(RUN_METADATA, {"hsmc_version": __version__, **(metadata or {})})
         self._closed = False
+        self._times: tuple[int, int] | None = None
+
+    def set_times(self, log_time_ns: int, publish_time_ns: int) -> None:
+        """Offline (``hsmc learn --input``): what follows is written with the input
+        message's log and publish times, not the wall clock (as ``ros2 bag`` keeps them)."""
+        self._times = (int(log_time_ns), int(publish_time_ns))
 
     def _now(self) -> int:
-        return time.time_ns()
+        return time.time_ns() if self._times is None else self._times[0]
+
+    def _pub(self) -> int:
+        return 0 if self._times is None else self._times[1]
 
     def on_samples(self, agent: str, batch: SampleBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
-        self._w.write(keys.key(agent, keys.SAMPLES), payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.SAMPLES), payload, encoding, self._now(), self._pub())
 
     def on_truth(self, agent: str, truth: TruthBatch, payload: bytes, encoding: str) -> None:  # noqa: D102
-        self._w.write(keys.key(agent, keys.TRUTH), payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.TRUTH), payload, encoding, self._now(), self._pub())
 
     def on_estimates(  # noqa: D102
         self, agent: str, batch: SampleBatch, est: Estimate, payload: bytes, encoding: str
     ) -> None:
-        self._w.write(keys.key(agent, keys.ESTIMATES), payload, encoding, self._now())
+        self._w.write(keys.key(agent, keys.ESTIMATES), payload, encoding, self._now(),
+                      self._pub())
 
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
         now = self._now()

@@ -198,5 +198,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path, procs, hsmc) -> N
             last_log = max(last_log, log_ns)
     seq = np.concatenate(seqs)
     assert len(seq) >= 1000 and np.array_equal(seq, np.arange(len(seq)))  # no holes
-    # flushed about every second: what is lost was written in the last second (+ slack)
-    assert killed_at - last_log < 1.5e9
+    # flushed about every second: what is lost was written in the last second (+ slack);
+    # the messages keep the input's log times (issue 11, defect 3), so the file's own
+    # modification time tells when the last chunk reached the disk
+    assert killed_at - out.stat().st_mtime_ns < 1.5e9
+    assert last_log > 0
+
