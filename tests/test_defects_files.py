@@ -152,7 +152,6 @@ def test_hostile_truth_in_a_recording_is_counted_not_a_traceback(tmp_path):
 def test_recover_keeps_every_intact_chunk_and_info_checks_crcs(tmp_path):
     from hsmc.mcap.info import info
     from hsmc.mcap.reader import iter_mcap
-
     from hsmc.mcap.synth import write_sim_recording
 
     src = tmp_path / "src.mcap"
