@@ -148,10 +148,24 @@ def test_end_marker_counts_a_lost_tail():
     p = _proc()
     for s in range(10):
         p.process(_sample(s), J)
-    ev = p.end_of_stream(19)
-    assert ev["lost"] == 10 and p.counters.missing == 10 and p.counters.unlearned == 10
-    assert p.end_of_stream(9)["lost"] == 0
-    assert p.end_of_stream(9 + MAX_SEQ_JUMP + 1)["lost"] == 0  # not believable: ignored
+    assert p.end_of_stream(19)["behind"] == 10
+    assert p.counters.missing == 0  # the tail may still come: counted when the stream closes
+    assert p.close_stream() == 10
+    assert p.counters.missing == 10 and p.counters.unlearned == 10
+    p.end_of_stream(9)
+    assert p.close_stream() == 0
+    p.end_of_stream(9 + MAX_SEQ_JUMP + 1)
+    assert p.close_stream() == 0  # not believable: ignored
+
+
+def test_end_marker_overtaking_the_tail_counts_nothing():
+    p = _proc()
+    for s in range(10):
+        p.process(_sample(s), J)
+    p.end_of_stream(14)
+    for s in range(10, 15):
+        p.process(_sample(s), J)
+    assert p.close_stream() == 0 and p.counters.missing == 0
 
 
 def test_malformed_messages_create_no_agent_and_agents_are_capped():

@@ -123,7 +123,13 @@ class LearnerService:
 
     def start(self) -> None:
         """Declare the subscriber(s), the model queryable and the liveliness token."""
+        import numpy as np
         import zenoh
+
+        from ..core import recursion
+
+        # load the compiled filter now, not while the first samples queue up behind it
+        recursion.forward(np.ones((2, 2)), np.zeros((2, 2)), np.full(2, 0.5))
 
         self._subs.append(
             self.session.declare_subscriber(f"hsmc/{self.pattern}/samples", self._on_samples)
@@ -398,6 +404,8 @@ class LearnerService:
                 sub.undeclare()
             self._subs.clear()
             left += self._count_unlearned()
+            for proc in self.processors.values():
+                proc.close_stream()
             if left:
                 log.warning("shutdown: %d queued message(s) not learned (counted as dropped "
                             "and their samples as unlearned)", left)

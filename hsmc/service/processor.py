@@ -89,6 +89,7 @@ class AgentProcessor:
         self.episode_start: int | None = None  # first seq of the current episode
         self.dims: tuple[int, int] | None = None
         self.skip_until: int | None = None
+        self.end_seq: int | None = None  # last seq announced by the publisher's end marker
 
     # -- state carried by checkpoints ---------------------------------------------------
     def stream_state(self) -> dict[str, Any]:
@@ -170,6 +171,7 @@ class AgentProcessor:
             if cut == len(rest):
                 break
             first = int(rest[cut])
+            self.close_stream()  # the previous episode's announced tail
             self.counters.episodes += 1
             events.append(self._event(EPISODE, seq=first, previous_last_seq=self.last_seq,
                                       total=self.counters.episodes))
@@ -193,17 +195,29 @@ class AgentProcessor:
         self.last_seq = max(int(self.last_seq), int(seq.max()))  # type: ignore[arg-type]
 
     def end_of_stream(self, last_seq: int) -> dict[str, Any]:
-        """The publisher's end marker: the samples it published after the last one learned
-        (a lost tail) are counted as missing and as unlearned."""
-        lost = 0
-        if self.last_seq is not None and self.last_seq < last_seq <= self.last_seq + MAX_SEQ_JUMP:
-            lost = last_seq - self.last_seq
-            self.counters.missing += lost
-            self.counters.unlearned += lost
-            self.counters.gaps += 1
-            log.warning("agent %s: end of stream at seq %d, %d sample(s) never arrived",
-                        self.agent, last_seq, lost)
-        return self._event(END, last_seq=last_seq, lost=lost)
+        """The publisher's end marker. It may overtake the last samples (another key), so
+        the lost tail is counted when the stream is closed (:meth:`close_stream`: at
+        shutdown, or when a new episode begins); the event says how far behind we are."""
+        self.end_seq = last_seq
+        behind = max(0, last_seq - self.last_seq) if self.last_seq is not None else None
+        return self._event(END, last_seq=last_seq, behind=behind)
+
+    def close_stream(self) -> int:
+        """Count the samples the end marker announced and that never arrived (missing and
+        unlearned); returns them."""
+        end, self.end_seq = self.end_seq, None
+        if end is None or self.last_seq is None:
+            return 0
+        lost = end - self.last_seq
+        if not 0 < lost <= MAX_SEQ_JUMP:
+            return 0
+        self.counters.missing += lost
+        self.counters.unlearned += lost
+        self.counters.gaps += 1
+        log.warning("agent %s: the stream ended at seq %d, %d sample(s) never arrived",
+                    self.agent, end, lost)
+        self._event(GAP, missing=lost, seq=end, tail=True)
+        return lost
 
     def process(self, payload: bytes, encoding: str) -> Result:
         """Handle one sample message. Never raises on bad input: it becomes an event."""
