@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := 0
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: demo test lint bench profile eval clean
+.PHONY: demo test lint bench profile eval clean fuzz
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,9 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest
+
+fuzz: $(STAMP)  # the long fuzz run (the short one is part of make test)
+	HSMC_FUZZ=long $(PY) -m pytest tests/test_fuzz.py -q
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
