@@ -15,7 +15,7 @@ from ..wire.keys import MESSAGE_OF
 __all__ = [
     "META_KEY", "META_ENCODING", "META_DERIVED", "RUN_METADATA", "RECORD_METADATA",
     "topic_of", "channel_key", "channel_encoding", "is_derived", "schema_name_for",
-    "schema_data",
+    "schema_data", "json_schema",
 ]
 
 META_KEY = "zenoh_key"
@@ -75,3 +75,37 @@ def schema_data(full_name: str) -> bytes | None:
         return file_descriptor_set(full_name)
     except ValueError:
         return None
+
+
+_JSON_TYPES = {"double": "number", "sfixed64": "integer", "uint32": "integer",
+               "sint64": "integer", "string": "string"}
+
+
+def json_schema(full_name: str) -> bytes | None:
+    """A JSON Schema (MCAP schema encoding ``jsonschema``) for the JSON form of a
+    wire-contract message: each field a value or a list of values (single and batch
+    form); None for other names."""
+    import json
+
+    from google.protobuf import descriptor_pb2
+
+    from ..wire.proto import FIELDS
+
+    msg = full_name.removeprefix("hsmc.")
+    if msg not in FIELDS:
+        return None
+    t = descriptor_pb2.FieldDescriptorProto
+    names = {t.TYPE_DOUBLE: "double", t.TYPE_SFIXED64: "sfixed64", t.TYPE_UINT32: "uint32",
+             t.TYPE_SINT64: "sint64", t.TYPE_STRING: "string"}
+    props: dict[str, Any] = {}
+    for name, _, typ, repeated in FIELDS[msg]:
+        base = {"type": _JSON_TYPES[names[typ]]}
+        props[name] = {"anyOf": [base, {"type": "array"}]} if repeated else base
+    if msg == "EstimateBatch":  # JSON carries the posterior as {context id: probability}
+        props["posterior"] = {"anyOf": [{"type": "object"}, {"type": "array"}]}
+        props["contexts"] = {"type": "array"}
+    required = {"SampleBatch": ["seq", "t", "motor", "sensor"], "TruthBatch": ["seq"],
+                "EstimateBatch": ["seq"], "Event": ["kind"]}[msg]
+    doc = {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": full_name,
+           "type": "object", "properties": props, "required": required}
+    return json.dumps(doc).encode()

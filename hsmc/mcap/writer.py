@@ -16,7 +16,8 @@ from typing import IO, Any
 
 from .. import __version__
 from ..wire.encodings import mcap_message_encoding
-from .channels import channel_metadata, schema_data, schema_name_for, topic_of
+from ..wire.keys import MESSAGE_OF
+from .channels import channel_metadata, json_schema, schema_data, schema_name_for, topic_of
 
 __all__ = ["McapWriter"]
 
@@ -82,6 +83,15 @@ class McapWriter:
         msg_enc = mcap_message_encoding(encoding)
         if msg_enc == "protobuf" and not schema_id:
             msg_enc = encoding  # protobuf without a known schema: raw bytes
+        if msg_enc == "json" and not schema_id:  # JSON channels of the contract: jsonschema
+            jname = MESSAGE_OF.get(key.rstrip("/").rsplit("/", 1)[-1])
+            jdata = json_schema(jname) if jname else None
+            if jname and jdata:
+                skey = f"{jname}#json"
+                if skey not in self._schemas:
+                    self._schemas[skey] = self._writer.register_schema(jname, "jsonschema",
+                                                                       jdata)
+                schema_id = self._schemas[skey]
         meta = channel_metadata(key, encoding, derived)
         ch = self._writer.register_channel(topic_of(key), msg_enc, schema_id, meta)
         self._channels[(key, encoding)] = ch

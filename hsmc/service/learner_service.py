@@ -153,7 +153,7 @@ class LearnerService:
         if not any(c in self.pattern for c in "*$"):
             agents.add(self.pattern)  # one known agent: be ready before its first sample
         for agent in sorted(agents):
-            self._declare_agent(agent)
+            self._declare_agent(agent, wait=True)
 
     def _enqueue(self, kind: str, sample: Any) -> None:
         key = str(sample.key_expr)
@@ -196,7 +196,7 @@ class LearnerService:
     def _on_end(self, sample: Any) -> None:
         self._enqueue("end", sample)
 
-    def _declare_agent(self, agent: str) -> None:
+    def _declare_agent(self, agent: str, wait: bool = False) -> None:
         import zenoh
 
         block = zenoh.CongestionControl.BLOCK
@@ -208,8 +208,10 @@ class LearnerService:
         self._pubs[agent] = (est, ev, token)
         # A client session filters puts by the subscribers its router has told it about; that
         # news arrives asynchronously after the declaration, so the first estimates could be
-        # dropped at the source. Give it a moment (once per agent) when nobody is known yet.
-        deadline = time.monotonic() + MATCH_WAIT
+        # dropped at the source. Agents known at start get a moment to learn about their
+        # subscribers; an agent created by its first sample does not (waiting there would
+        # stall every agent's ingestion, up to MATCH_WAIT per new agent).
+        deadline = time.monotonic() + (MATCH_WAIT if wait else 0.0)
         while not est.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.005)
 
@@ -371,6 +373,7 @@ class LearnerService:
                 if max_duration is not None and now - self.started >= max_duration:
                     break
                 if idle_exit and self.last_message and now - self.last_message >= idle_exit:
+                    self._ended = self.last_message  # the report's seconds exclude the wait
                     break
         finally:
             self.shutdown()
@@ -446,4 +449,5 @@ class LearnerService:
         return left
 
     def report(self) -> dict[str, Any]:
-        return self.agents.report(time.monotonic() - self.started)
+        end = getattr(self, "_ended", None) or time.monotonic()
+        return self.agents.report(end - self.started)

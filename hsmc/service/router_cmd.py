@@ -4,6 +4,7 @@ one per site; robots, simulators and learners connect to it as peers or clients.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
@@ -29,6 +30,21 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _listening(args: argparse.Namespace) -> str:
+    """The endpoints the router listens on, from the flags or else from its config file."""
+    if args.listen:
+        return ", ".join(args.listen)
+    try:
+        from .zconfig import make_config
+
+        eps = json.loads(make_config(args).get_json("listen/endpoints"))
+        if isinstance(eps, dict):  # per-mode form: {"router": [...], ...}
+            eps = eps.get("router", [])
+        return ", ".join(map(str, eps)) or "zenoh's default endpoints"
+    except Exception:  # only a log line: never fail the router for it
+        return "the config file's endpoints"
+
+
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
     from_file = bool(args.config or os.environ.get("ZENOH_CONFIG"))
@@ -42,11 +58,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"hsmc router: {exc}", file=sys.stderr)
         return 2
     try:
-        log.info(
-            "zenoh router %s listening on %s",
-            session.zid(),
-            ", ".join(args.listen) or "(config file endpoints)",
-        )
+        log.info("zenoh router %s listening on %s", session.zid(), _listening(args))
         t0 = time.monotonic()
         while not stop.wait(0.2):
             if args.max_duration is not None and time.monotonic() - t0 >= args.max_duration:

@@ -26,17 +26,20 @@ def register(subparsers: Any) -> None:
         description="Publish wall-world samples on hsmc/<agent>/samples (BLOCK congestion "
         "control: nothing is silently dropped) and the truth on hsmc/<agent>/truth.",
     )
-    p.add_argument("--scenario", default="translate5", choices=sorted(PRESETS))
-    p.add_argument("--agent", default="robot1", metavar="ID")
+    p.add_argument("--scenario", default="translate5", choices=sorted(PRESETS),
+                   help="simulated world (default translate5)")
+    p.add_argument("--agent", default="robot1", metavar="ID",
+                   help="agent id: publishes on hsmc/ID/samples (default robot1)")
     rate = p.add_mutually_exclusive_group()
     rate.add_argument(
         "--rate", type=float, default=100.0, metavar="HZ", help="samples per second (default 100)"
     )
     rate.add_argument("--max-rate", action="store_true", help="publish as fast as possible")
     p.add_argument("--steps", type=int, metavar="N", help="stop after N samples (default: run)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed of the world (default 0)")
     p.add_argument("--batch", type=int, default=1, metavar="B", help="samples per message")
-    p.add_argument("--encoding", choices=["protobuf", "json"], default="protobuf")
+    p.add_argument("--encoding", choices=["protobuf", "json"], default="protobuf",
+                   help="payload encoding (default protobuf)")
     p.add_argument("--no-truth", action="store_true", help="do not publish the truth")
     p.add_argument("--sigma-m", type=float, metavar="RAD", help="override the motor step")
     p.add_argument("--phases", metavar="SCHEDULE",

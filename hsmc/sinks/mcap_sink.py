@@ -16,7 +16,7 @@ from .. import __version__, events
 from ..mcap import foxglove
 from ..mcap.channels import RUN_METADATA
 from ..mcap.writer import McapWriter
-from ..wire import EVENT_PROTOBUF, encode_event, keys
+from ..wire import JSON_ENCODING, encode_event, keys
 
 if TYPE_CHECKING:
     from ..core.learner import Estimate, Learner
@@ -66,8 +66,9 @@ class McapSink:
 
     def on_event(self, agent: str, event: dict[str, Any]) -> None:  # noqa: D102
         now = self._now()
-        self._w.write(keys.key(agent, keys.EVENTS), encode_event(event, EVENT_PROTOBUF),
-                      EVENT_PROTOBUF, now)
+        # as the events travel on zenoh (JSON), so hsmc record and learn --mcap agree
+        self._w.write(keys.key(agent, keys.EVENTS), encode_event(event, JSON_ENCODING),
+                      JSON_ENCODING, now)
         kind = str(event.get("kind", "event"))
         text = kind + ": " + json.dumps({k: v for k, v in event.items() if k != "kind"},
                                         default=str)
