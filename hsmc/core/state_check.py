@@ -22,6 +22,13 @@ MAX_COUNT = 2**62
 MAX_FLOAT = 1e100  # no learned quantity comes near; squares of it still fit a float
 
 
+def _memory_keys() -> set[str]:
+    """The arrays a context memory stores (asked of the class, so the check follows it)."""
+    from .memory import ContextMemory
+
+    return set(ContextMemory().state_dict())
+
+
 class _Bad(ValueError):
     pass
 
@@ -225,6 +232,9 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
             _fail(f"{name}.points", f"dimension {pts.shape[2]}, expected {dim}")
         w = _arr(state, f"{name}.weights", "f", 2, (m, pts.shape[1]))
         _range(f"{name}.weights", w, 0, float(MAX_COUNT))
+        for extra in _memory_keys() - {"ids", "points", "weights"}:  # e.g. mass: per row
+            _range(f"{name}.{extra}", _arr(state, f"{name}.{extra}", "f", 1, (m,)), 0,
+                   float(MAX_COUNT))
         _range(f"{name}.ids", ids, 0, max(int(next_ids[0]), 1))
         if len(np.unique(ids)) != m:
             _fail(f"{name}.ids", "duplicate ids")

@@ -47,9 +47,15 @@ def load_checkpoint(directory: str | os.PathLike[str]) -> dict[str, tuple[str, d
         raise ValueError(f"no checkpoint at {d} (missing {INDEX})") from None
     except (json.JSONDecodeError, KeyError, TypeError) as exc:
         raise ValueError(f"unreadable checkpoint index {d / INDEX}: {exc}") from None
+    if not isinstance(agents, dict):
+        raise ValueError(f"unreadable checkpoint index {d / INDEX}: 'agents' is not an object")
     out = {}
     for agent, entry in agents.items():
-        path = d / entry["learner"]
+        name = entry.get("learner") if isinstance(entry, dict) else None
+        if not isinstance(name, str) or Path(name).name != name or not name.endswith(".npz"):
+            raise ValueError(f"checkpoint {d}: agent {agent!r} has no valid learner file name "
+                             f"(got {name!r})")
+        path = d / name
         if not path.exists():
             raise ValueError(f"checkpoint {d}: missing learner snapshot {path.name}")
         out[agent] = (str(path), entry)
