@@ -43,6 +43,26 @@ def _remap(key: str, rules: list[tuple[str, str]]) -> str:
     return key
 
 
+def check_plan(path: str, topics: list[str] | None, remap: list[tuple[str, str]],
+               start_offset: float) -> None:
+    """ValueError (saying what to do) for a replay that would publish nothing: a --remap
+    rule that matches no key, or a --start-offset past the end of the recording."""
+    total, start_ns, keys = _plan(path, topics)
+    names = sorted({k for k, _ in keys})
+    for old, new in remap:
+        if not any(k == old or k.startswith(old + "/") for k in names):
+            raise ValueError(f"--remap {old}:={new} matches no key of {path} (its keys: "
+                             f"{', '.join(names[:8])}{' ...' if len(names) > 8 else ''})")
+    f, reader = open_summary(path)
+    with f:
+        st = reader.get_summary().statistics
+    if st is not None and total and start_offset > 0:
+        length = (int(st.message_end_time) - int(st.message_start_time)) / 1e9
+        if start_offset > length:
+            raise ValueError(f"--start-offset {start_offset:g} s is past the end of {path} "
+                             f"(it spans {length:.3f} s)")
+
+
 def _plan(path: str, topics: list[str] | None) -> tuple[int, int, list[tuple[str, str]]]:
     """(message count, first log time, (key, encoding) pairs) of the selected channels."""
     f, reader = open_summary(path)
@@ -145,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         remap = parse_remap(args.remap or [])
         open_summary(args.file)[0].close()  # fail before touching the network
+        check_plan(args.file, args.topics, remap, args.start_offset)
         conf = make_config(args)
     except McapFileError as exc:
         print(f"hsmc replay: {exc}", file=sys.stderr)

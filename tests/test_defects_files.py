@@ -204,3 +204,19 @@ def test_eval_into_a_closed_pipe_is_not_a_traceback():
     assert b"Traceback" not in err, err[-2000:]
     assert b"BrokenPipe" not in err
     assert np.isfinite(p.returncode)
+
+
+def test_replay_that_would_publish_nothing_is_an_error():
+    """Defect 9: --remap matching nothing, --start-offset past the end."""
+    import importlib
+
+    sys.path.insert(0, str(ROOT))  # this tree's bridges (hsmc.bridges may be installed elsewhere)
+    try:
+        mod = importlib.import_module("bridges.replay")
+    finally:
+        sys.path.remove(str(ROOT))
+    with pytest.raises(ValueError, match="matches no key"):
+        mod.check_plan(str(FIXTURE), None, mod.parse_remap(["hsmc/nobody:=hsmc/x"]), 0.0)
+    with pytest.raises(ValueError, match="past the end"):
+        mod.check_plan(str(FIXTURE), None, [], 1e6)
+    mod.check_plan(str(FIXTURE), None, mod.parse_remap(["hsmc/sim:=hsmc/r2"]), 1.0)

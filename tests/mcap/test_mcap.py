@@ -180,8 +180,8 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path, procs, hsmc) -> N
     out = tmp_path / "killed.mcap"
     proc = procs.start("learn", "--input", str(src), "--mcap", str(out))
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
-        time.sleep(0.05)  # the first chunks are on disk
+    while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 150_000):
+        time.sleep(0.05)  # the first chunks are on disk, past the start-up
     time.sleep(1.5)
     assert proc.poll() is None, "the learner finished before it could be killed"
     killed_at = time.time_ns()
