@@ -220,3 +220,23 @@ def test_replay_that_would_publish_nothing_is_an_error():
     with pytest.raises(ValueError, match="past the end"):
         mod.check_plan(str(FIXTURE), None, [], 1e6)
     mod.check_plan(str(FIXTURE), None, mod.parse_remap(["hsmc/sim:=hsmc/r2"]), 1.0)
+
+
+def test_json_channels_have_a_jsonschema_and_events_travel_as_json(tmp_path):
+    """Defect 7: no schemaless JSON channel; learn --mcap records events as hsmc record
+    does (JSON, as published on zenoh)."""
+    from mcap.reader import make_reader
+
+    out = tmp_path / "out.mcap"
+    assert hsmc("learn", "--input", str(FIXTURE), "--mcap", str(out)).returncode == 0
+    with open(out, "rb") as f:
+        s = make_reader(f).get_summary()
+    chans = {c.topic: c for c in s.channels.values()}
+    ev = chans["/hsmc/sim/events"]
+    assert ev.message_encoding == "json"
+    assert s.schemas[ev.schema_id].encoding == "jsonschema"
+    assert s.schemas[ev.schema_id].name == "hsmc.Event"
+    json.loads(s.schemas[ev.schema_id].data)
+    for c in chans.values():
+        if c.message_encoding == "json":
+            assert c.schema_id != 0, c.topic
