@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -50,8 +51,13 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
 
     out: dict = {}
     chunk = WallWorld(preset("translate5"), seed=0).step(steps)
+
+    def say(what: str) -> None:  # progress on stderr: the whole benchmark takes minutes
+        print(f"benchmarks.library: {what}", file=sys.stderr, flush=True)
+
     with threadpool_limits(1):
         # amortized: a whole run with its re-clusterings
+        say(f"amortized run ({steps} steps)")
         lr = Learner()
         dt = _feed(lr, chunk, 0, steps, batch)
         out["amortized_samples_per_s"] = steps / dt
@@ -59,6 +65,7 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
         rates = []
+        say("ingestion between re-clusterings (3 passes)")
         for _ in range(3):
             lr = Learner(LearnerConfig(recluster_every=10**9))
             _feed(lr, chunk, 0, 20000, batch)
@@ -67,6 +74,7 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         out["ingest_samples_per_s_median"] = float(np.median(rates))
         # one full re-clustering job of the default window
         states = lr.state_dict()["window.states"]  # the window, oldest first
+        say("one re-clustering job, cold and warm")
         nbrs = lr.protos.neighbours(lr.config.neighbours) if lr.config.neighbours else None
         t0 = time.perf_counter()
         recluster(states, lr.config.n_prototypes, lr.config, None, None, nbrs)
@@ -76,6 +84,7 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         out["recluster_job_warm_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # spectral step on a planted 4 096-node graph, k = 16
+        say("spectral partition of a planted 4 096-node graph")
         g, truth = _planted(16, 256, 0.8, 10, 0)
         t0 = time.perf_counter()
         lab, _ = spectral_partition(g, 16, seed=0)
@@ -84,6 +93,7 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
         if sklearn:
             from sklearn.cluster import SpectralClustering
 
+            say("scikit-learn SpectralClustering on the same graph (slow)")
             a = (g + g.T).tocsr()
             t0 = time.perf_counter()
             sk = SpectralClustering(16, affinity="precomputed", random_state=0).fit_predict(a)

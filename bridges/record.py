@@ -53,7 +53,9 @@ def record(
         subs = [session.declare_subscriber(k) for k in keys]
         log.info("recording %s -> %s", ", ".join(keys), output)
         deadline = None if max_duration is None else time.monotonic() + max_duration
+        progress = _Progress()
         while not stop.is_set():
+            progress.tick(n)
             if deadline is not None and time.monotonic() >= deadline:
                 break
             got = False
@@ -61,6 +63,7 @@ def record(
                 sample = sub.try_recv()
                 while sample is not None:
                     got = True
+                    progress.key(str(sample.key_expr))
                     writer.write(
                         str(sample.key_expr),
                         sample.payload.to_bytes(),
@@ -79,6 +82,31 @@ def record(
             sub.undeclare()
         writer.finish()
     return n
+
+
+class _Progress:
+    """Progress on stderr, as ros2 bag does: one line per topic when it first appears,
+    and the message count every ``every`` seconds (on a terminal, one line rewritten)."""
+
+    def __init__(self, every: float = 5.0) -> None:
+        self.every, self.seen = every, set()
+        self.next = time.monotonic() + every
+        self.tty = sys.stderr.isatty()
+
+    def key(self, key: str) -> None:
+        if key not in self.seen:
+            self.seen.add(key)
+            print(f"{chr(13) if self.tty else ''}hsmc record: new topic /{key}",
+                  file=sys.stderr, flush=True)
+
+    def tick(self, n: int) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.next = now + self.every
+        line = f"hsmc record: {n} messages on {len(self.seen)} topics"
+        print(f"\r{line}" if self.tty else line, end="" if self.tty else "\n",
+              file=sys.stderr, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,10 +129,15 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers: Any) -> None:
     """Add ``hsmc record``."""
-    p = subparsers.add_parser("record", help="record zenoh traffic into an MCAP file")
+    p = subparsers.add_parser(
+        "record", help="record zenoh traffic into an MCAP file",
+        description="Record zenoh samples into MCAP, one channel per key, payloads and "
+        "encodings kept, so 'hsmc replay' is the exact inverse. Prints each topic as it "
+        "appears and the message count every 5 s; Ctrl-C stops and finishes the file.")
     p.add_argument("-k", "--key", action="append", metavar="KEYEXPR",
                    help="key expression to record (repeatable; default hsmc/**)")
-    p.add_argument("-o", "--output", required=True, metavar="FILE.mcap")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.mcap",
+                   help="the MCAP file to write (replaced if it exists)")
     p.add_argument("--max-duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--max-messages", type=int, metavar="N", help="stop after N messages")
     add_zenoh_args(p)

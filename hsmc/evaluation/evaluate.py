@@ -36,6 +36,9 @@ METRICS = (
 )
 
 
+MIN_REFERENCE = 2000  # samples the reference models (oracles, marginal) need to be fitted
+
+
 @dataclass(frozen=True)
 class RunSpec:
     scenario: str
@@ -87,7 +90,11 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     w0 = int(np.argmax(states >= 0))  # reference models learn from the same samples
     sw, tw = states[w0:], truth[w0:]
     ref_half = max(half - w0, steps // 2 - w0)
-    marginal, oracle = reference_bits(sw, tw, cfg.n_prototypes, ref_half)
+    # the reference models are fitted on the samples between the warm-up and the half;
+    # with fewer than MIN_REFERENCE of them their figures would mean nothing: None
+    fit_refs = ref_half >= MIN_REFERENCE
+    marginal, oracle = (reference_bits(sw, tw, cfg.n_prototypes, ref_half) if fit_refs
+                        else (None, None))
     nbrs = learner.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
     summary = learner.summary()
     run = {
@@ -100,7 +107,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "oracle_bits_per_step": oracle,
         "filter_oracle_bits_per_step": filter_oracle_bits(
             sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.trans_prior,
-            entry_prior=cfg.entry_prior, neighbours=nbrs),
+            entry_prior=cfg.entry_prior, neighbours=nbrs) if fit_refs else None,
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
@@ -215,9 +222,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("eval", help="score the learner on the simulator vs ground truth")
-    p.add_argument("--scenario", choices=sorted(PRESETS), default="translate5")
-    p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 1,3,5")
+    p = sub.add_parser(
+        "eval", help="score the learner on the simulator vs ground truth",
+        description="Run the simulator into the learner in-process, for each seed, and "
+        "score the estimates against the ground truth (second half of each run, or the "
+        "last pass): ARI per level, bits per step against three reference models, the "
+        "paper's batch method, and for scheduled worlds the open-world metrics. Defaults: "
+        "5 seeds x 60 000 steps; one progress line per seed on stderr.")
+    p.add_argument("--scenario", choices=sorted(PRESETS), default="translate5",
+                   help="the world (default translate5)")
+    p.add_argument("--seeds", default="0-4", help="seeds to run, e.g. 0-4 or 1,3,5 (default 0-4)")
     p.add_argument("--steps", type=int, default=None,
                    help="steps per pass (default: the scenario's schedule, else 60000)")
     p.add_argument("--passes", type=int, default=1,

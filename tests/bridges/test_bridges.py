@@ -114,3 +114,16 @@ def test_replay_loop_repeats_until_interrupted(tmp_path, fixtures, messages, pro
     rc, _, rep_err = procs.finish(rep, 20)
     assert rc == 0 and "Traceback" not in rep_err
     assert messages(out) == original + original
+
+
+def test_record_shows_each_topic_once_and_a_periodic_count(capsys):
+    from hsmc.bridges.record import _Progress
+
+    p = _Progress(every=0.0)
+    p.key("hsmc/a/samples")
+    p.key("hsmc/a/samples")
+    p.key("hsmc/a/truth")
+    p.tick(42)
+    err = capsys.readouterr().err
+    assert err.count("new topic /hsmc/a/samples") == 1 and "new topic /hsmc/a/truth" in err
+    assert "42 messages on 2 topics" in err

@@ -25,3 +25,9 @@ def test_eval_takes_a_schedule_and_reports_latency_and_recall():
     assert set(run["detection_latency"]) == {"2", "3"}  # the walls of the second phase
     assert run["id_recall"] is not None and 0.0 <= run["id_recall"] <= 1.0
     assert run["ari_last_phase"] is not None
+
+
+def test_a_run_too_short_for_the_reference_models_reports_none():
+    run = _eval("--scenario", "translate5", "--steps", "2000")
+    assert run["filter_oracle_bits_per_step"] is None  # was 1.008 bits against 7.6
+    assert run["oracle_bits_per_step"] is None and run["marginal_bits_per_step"] is None
