@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := 0
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: demo test lint bench profile eval clean fuzz
+.PHONY: demo test lint bench profile eval clean fuzz screenshots
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -42,6 +42,16 @@ eval: $(STAMP)
 	for s in translate1 translate2 translate2-far translate5-appear translate5-return; do \
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --no-baseline; done
 	$(VENV)/bin/hsmc eval --scenario translate5 --steps 20000 --passes 3 --seeds 0-4 --no-baseline
+
+recordings/demo.mcap: | $(STAMP)
+	$(VENV)/bin/hsmc demo
+
+# the README's pictures: the rerun views drawn with matplotlib from the demo's MCAP (rerun's
+# viewer cannot be captured headless), and an eval plot (~40 s)
+screenshots: $(STAMP) recordings/demo.mcap
+	$(VENV)/bin/hsmc plot recordings/demo.mcap -o docs/img
+	$(VENV)/bin/hsmc eval --scenario translate5-return --seeds 0 --no-baseline \
+		--plot docs/img/eval_return.png
 
 clean:
 	rm -rf $(VENV) build *.egg-info recordings/demo.*

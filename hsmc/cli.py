@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "replay": "hsmc.bridges.replay",
     "score": "hsmc.mcap.score",
     "mcap": "hsmc.mcap.info",
+    "plot": "hsmc.plots.views",
 }
 
 

@@ -23,6 +23,7 @@ from .metrics import (
     reference_bits,
     switch_latency,
 )
+from .trace import trace_of_parts
 from .truth import distance_bins
 
 __all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
@@ -50,6 +51,7 @@ class RunSpec:
     baseline: bool = True
     passes: int = 1  # the same stream fed this many times (scored on the last pass)
     phases: str | None = None  # override the world's schedule ("40000:0,1,2;40000:0-4")
+    trace_every: int = 0  # > 0: add run["trace"], every n-th sample of the scored pass
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -62,7 +64,9 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> dict:
-    """One seeded run; metrics over its second half."""
+    """One seeded run; metrics over its second half. With ``spec.trace_every`` the run
+    also holds ``"trace"``: a :class:`~hsmc.evaluation.trace.Trace` of the last pass, for
+    ``--plot`` (not JSON; the metrics do not depend on it)."""
     over: dict = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
     if spec.phases:
         over["phases"] = parse_phases(spec.phases)
@@ -122,6 +126,9 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         run["paper_ari_state"] = adjusted_rand(truth[h], paper_labels(s, k)[h])
         run["paper_ari_transition"] = adjusted_rand(
             truth[h], paper_labels(s, k, level="transition")[h])
+    if spec.trace_every > 0:
+        starts = world_cfg.phase_starts() if world_cfg.phases else ()
+        run["trace"] = trace_of_parts(parts, total - steps, spec.trace_every, truth, starts)
     return run
 
 
@@ -206,10 +213,21 @@ def run(args: argparse.Namespace) -> int:
         print(f"hsmc eval: bad --seeds {args.seeds!r} (use 0-4 or 1,2,3)", file=sys.stderr)
         return 2
     try:
+        if args.plot:
+            from .plot import require_pyplot
+
+            require_pyplot()  # fail before the runs, not after them
         result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
                           sigma_m=args.sigma_m, baseline=not args.no_baseline,
-                          passes=args.passes, phases=args.phases)
-    except ValueError as exc:
+                          passes=args.passes, phases=args.phases,
+                          trace_every=10 if args.plot else 0)
+        traces = [r.pop("trace") for r in result["runs"] if "trace" in r]
+        if args.plot:
+            from .plot import plot_eval
+
+            plot_eval(result, traces, args.plot)
+            print(f"hsmc eval: wrote {args.plot}", file=sys.stderr)
+    except (ValueError, OSError, ImportError) as exc:  # ImportError: no plot extra
         print(f"hsmc eval: {exc}", file=sys.stderr)
         return 2
     if args.json:
@@ -242,4 +260,7 @@ def register(sub) -> None:
     p.add_argument("--sigma-m", type=float, default=None, help="override the motor step")
     p.add_argument("--no-baseline", action="store_true", help="skip the paper's method")
     p.add_argument("--json", action="store_true", help="one JSON object: runs, median")
+    p.add_argument("--plot", metavar="OUT.png", default=None,
+                   help="draw the per-block ARI curves and the first seed's level-1 "
+                   "posterior over time (needs the plot extra: pip install 'hsmc[plot]')")
     p.set_defaults(func=run)
