@@ -21,7 +21,7 @@ from typing import Any
 
 from .. import wire
 from ..events import ERROR
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import Checkpointer, load_checkpoint
 from .processor import MAX_SEQ_JUMP, AgentProcessor, Agents
 from .zconfig import StopFlag
 
@@ -34,6 +34,8 @@ OVERSIZE = "hsmc/oversize"  # internal marker: payload too large, not copied
 MATCH_WAIT = 0.5  # seconds a new agent's publisher waits to learn about subscribers
 LINGER_SECONDS = 0.3  # before closing publishers, for queued messages to leave
 DRAIN_SECONDS = 1.5  # at shutdown, queued messages are still learned for at most this long
+CHECKPOINT_BUDGET = 0.05  # seconds of snapshot writing per pass of the receive loop
+SHUTDOWN_CHECKPOINT_BUDGET = 3.0  # seconds of snapshot writing at shutdown (Ctrl-C <= 5 s)
 
 
 def agent_of(key: str, suffix: str) -> str:
@@ -86,6 +88,7 @@ class LearnerService:
         self._subs: list[Any] = []
         self.started = time.monotonic()
         self.last_message = 0.0
+        self._ckpt: Checkpointer | None = None  # incremental checkpoints, made on first save
         if resume:
             self._resume()
 
@@ -114,12 +117,25 @@ class LearnerService:
             except ValueError as exc:
                 raise ValueError(f"cannot resume agent {agent!r}: {exc}") from None
             self.agents.add(proc)
+            self._resumed_entry(agent, state, proc.learner.n_samples)
             log.info(
                 "resumed agent %s at %d samples (last seq %s)",
                 agent,
                 proc.learner.n_samples,
                 proc.last_seq,
             )
+
+    def _resumed_entry(self, agent: str, entry: dict[str, Any], n_samples: int) -> None:
+        """The checkpoint we resumed from is the incremental checkpointer's starting index
+        (an agent that learns nothing new is not written again, and its old file is
+        replaced, not left behind, when it is)."""
+        if self._ckpt is None:
+            self._ckpt = Checkpointer(self.checkpoint)
+        self._ckpt.entries[agent] = dict(entry)
+        self._ckpt.saved[agent] = n_samples
+        gen = str(entry.get("learner", "")).rsplit(".", 2)
+        if len(gen) == 3 and gen[1].isdigit():
+            self._ckpt.generation = max(self._ckpt.generation, int(gen[1]))
 
     def start(self) -> None:
         """Declare the subscriber(s), the model queryable and the liveliness token."""
@@ -334,11 +350,19 @@ class LearnerService:
     def n_samples(self) -> int:
         return self.agents.n_samples
 
-    def save(self) -> None:
+    def save(self, budget_s: float | None = None) -> int:
+        """Checkpoint the agents that learned since their last snapshot (within
+        ``budget_s`` seconds, all when None); returns how many agents are still unsaved."""
         healthy = {a: p for a, p in self.processors.items() if a not in self.failed}
-        if self.checkpoint and healthy:  # a failed learner never overwrites a good snapshot
-            save_checkpoint(self.checkpoint, healthy)
-            log.info("checkpoint written to %s", self.checkpoint)
+        if not self.checkpoint or not healthy:  # a failed learner never overwrites a snapshot
+            return 0
+        if self._ckpt is None:
+            self._ckpt = Checkpointer(self.checkpoint)
+        n = self._ckpt.step(healthy, budget_s)
+        left = len(self._ckpt.dirty(healthy))
+        if n:
+            log.info("checkpoint: %d agent(s) written to %s, %d left", n, self.checkpoint, left)
+        return left
 
     def run(
         self,
@@ -352,6 +376,7 @@ class LearnerService:
         """Serve until stopped (signal, ``max_samples``, ``max_duration``, or ``idle_exit``
         seconds without input after the first message), then shut down cleanly."""
         self.started = t_tick = t_ckpt = time.monotonic()
+        saving = False
         try:
             while not stop.is_set():
                 item = self._take(0.02)
@@ -365,8 +390,9 @@ class LearnerService:
                     if on_tick is not None:
                         on_tick(self)
                     t_tick = now
-                if self.checkpoint and now - t_ckpt >= self.checkpoint_every:
-                    self.save()
+                if self.checkpoint and (saving or now - t_ckpt >= self.checkpoint_every):
+                    # incremental: a few agents per pass, ingestion keeps going between
+                    saving = self.save(CHECKPOINT_BUDGET) > 0
                     t_ckpt = now
                 if max_samples is not None and self.n_samples >= max_samples:
                     break
@@ -398,7 +424,13 @@ class LearnerService:
                 log.exception("closing sink %r failed", s)
         self.sinks.clear()
         try:
-            self.save()
+            unsaved = self.save(SHUTDOWN_CHECKPOINT_BUDGET)
+            if unsaved:  # they keep their previous, consistent snapshot: said, not hidden
+                log.warning("shutdown: %d agent(s) not re-checkpointed within %.1f s; their "
+                            "checkpoint is the previous one (raise --checkpoint-every's "
+                            "frequency or lower --max-agents)", unsaved,
+                            SHUTDOWN_CHECKPOINT_BUDGET)
+            self.checkpoint_unsaved = unsaved
         finally:
             # zenoh has no flush: closing right after the last put can discard messages
             # still in the transmit queue (seen through a router), so linger briefly.
@@ -450,4 +482,7 @@ class LearnerService:
 
     def report(self) -> dict[str, Any]:
         end = getattr(self, "_ended", None) or time.monotonic()
-        return self.agents.report(end - self.started)
+        out = self.agents.report(end - self.started)
+        if self.checkpoint:
+            out["checkpoint_unsaved"] = getattr(self, "checkpoint_unsaved", 0)
+        return out
