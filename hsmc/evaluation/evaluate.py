@@ -212,6 +212,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError:
         print(f"hsmc eval: bad --seeds {args.seeds!r} (use 0-4 or 1,2,3)", file=sys.stderr)
         return 2
+    if args.passes < 1 or (args.steps is not None and args.steps < 200):
+        print("hsmc eval: --passes must be >= 1 and --steps >= 200 (the learner's warm-up "
+              "alone is 1 000 samples)", file=sys.stderr)
+        return 2
     try:
         if args.plot:
             from .plot import require_pyplot

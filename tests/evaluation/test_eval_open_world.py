@@ -31,3 +31,11 @@ def test_a_run_too_short_for_the_reference_models_reports_none():
     run = _eval("--scenario", "translate5", "--steps", "2000")
     assert run["filter_oracle_bits_per_step"] is None  # was 1.008 bits against 7.6
     assert run["oracle_bits_per_step"] is None and run["marginal_bits_per_step"] is None
+
+
+def test_bad_passes_or_steps_are_one_line():
+    for args in (["--passes", "0"], ["--steps", "-5"]):
+        out = subprocess.run([sys.executable, "-m", "hsmc", "eval", "--seeds", "0", *args],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and "--passes must be >= 1" in out.stderr
+        assert "Traceback" not in out.stderr
