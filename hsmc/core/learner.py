@@ -396,6 +396,8 @@ class Learner:
                     table.ids[j] = old
                     sigs[old] = sigs.pop(cid)
                     back.append(old)
+                    if cid not in new:  # a kept id gives way to the old one: say so
+                        retired.append(cid)
         for cid, sig in list(sigs.items()):  # a fading context keeps its best likeness
             prev = before.get(cid)
             if prev is not None and cid not in back and sig.mass < 0.8 * prev.mass and \
