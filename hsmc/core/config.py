@@ -51,6 +51,17 @@ class Interval:
         return f"{name} in {lb}{self.low}, {self.high}{rb}"
 
 
+class _OneOf:
+    def __init__(self, *options: str) -> None:
+        self.options = options
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, str) and value in self.options
+
+    def __str__(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+
 class _Bool:
     def accepts(self, value: Any) -> bool:
         return isinstance(value, bool)
@@ -116,6 +127,13 @@ class LearnerConfig:
     novelty: float = _spec(6.0, "a sample this many typical distances from every prototype "
                            "moves the least-used prototype there (0: off)",
                            Interval(Real, 0, None))
+
+    motor: str = _spec("position", "what the motor channel is: 'position' (the sensor is a "
+                       "function of it, the paper's wall) or 'command' (a velocity or torque: "
+                       "contexts are laws of how sensor states follow from state and command)",
+                       _OneOf("position", "command"))
+    n_commands: int = _spec(8, "command prototypes (motor='command': the command is "
+                            "discretized into this many bins)", Interval(Integral, 1, None))
 
     def __post_init__(self) -> None:
         for f in fields(self):
