@@ -153,6 +153,12 @@ class LearnerConfig:
             raise ValueError(f"k_max must be >= 2 when k is null (k is chosen among at least "
                              f"two candidates), got {self.k_max}")
 
+    @property
+    def commands(self) -> int:
+        """Command bins per sensor state: rows of a context's model per state (1 when the
+        motor is a position; see :mod:`hsmc.core.discretizer`)."""
+        return self.n_commands if self.motor == "command" else 1
+
     def replace(self, **changes: Any) -> LearnerConfig:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)

@@ -13,6 +13,11 @@ would prefer contexts that are not there. The spectral partition only seeds the 
 EM over the window then explains the cross-context transitions at every switch by the
 switch term, instead of letting them pollute the contexts (the reason the paper's
 partition caps its accuracy).
+
+With commands (``commands`` = U > 1, see :mod:`hsmc.core.discretizer`) a row of the
+model is a (sensor state, command) pair ``i = s * U + u`` and its columns are sensor
+states: P(s' | s, u, c). The sequence's states are rows; what a transition lands in is
+``cur // U``. With U = 1 rows and columns are the same states.
 """
 
 from __future__ import annotations
@@ -29,12 +34,14 @@ __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "pos
 @dataclass(frozen=True)
 class ContextModels:
     """Frozen per-context models. ``trans[i, j, c]`` = P(j | i, c), ``entry[j, c]`` =
-    P(state j | switch into c), ``weights[c]`` = P(switch lands in c), ``switch`` = s."""
+    P(state j | switch into c), ``weights[c]`` = P(switch lands in c), ``switch`` = s;
+    ``commands``: rows per state (row ``i`` lands in state ``j = cur // commands``)."""
 
-    trans: np.ndarray  # (P, P, k)
+    trans: np.ndarray  # (P * commands, P, k)
     entry: np.ndarray  # (P, k)
     weights: np.ndarray  # (k,)
     switch: float
+    commands: int = 1
 
     @property
     def n_contexts(self) -> int:
@@ -42,22 +49,28 @@ class ContextModels:
 
     @property
     def n_states(self) -> int:
-        return self.trans.shape[0]
+        return self.trans.shape[1]
 
     def factors(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stay and switch likelihood factors (T, k) of the transitions prev -> cur."""
-        stay = (1.0 - self.switch) * self.trans[prev, cur]
-        sw = self.switch * self.weights * self.entry[cur]
+        dest = cur // self.commands if self.commands > 1 else cur
+        stay = (1.0 - self.switch) * self.trans[prev, dest]
+        sw = self.switch * self.weights * self.entry[dest]
         return stay, sw
 
 
-def _counts(prev, cur, stay_resp, occ_resp, p):
+def _dest(cur: np.ndarray, commands: int) -> np.ndarray:
+    return cur // commands if commands > 1 else cur
+
+
+def _counts(prev, cur, stay_resp, occ_resp, p, commands=1):
     k = stay_resp.shape[1]
+    r = p * commands
     occ = np.stack([np.bincount(cur, occ_resp[:, c], minlength=p) for c in range(k)], axis=1)
     flat = prev * p + cur
     counts = np.stack(
-        [np.bincount(flat, stay_resp[:, c], minlength=p * p) for c in range(k)], axis=1
-    ).reshape(p, p, k)
+        [np.bincount(flat, stay_resp[:, c], minlength=r * p) for c in range(k)], axis=1
+    ).reshape(r, p, k)
     glob = np.bincount(cur, minlength=p).astype(float) + 1.0
     return counts, occ, glob / glob.sum()
 
@@ -78,14 +91,18 @@ def neighbour_matrix(neighbours: np.ndarray | None, n_states: int):
 
 
 def _pooled(counts: np.ndarray, nb) -> np.ndarray:
-    """Counts (P, P, k) pooled over each row's neighbours: sum over m in N(i) of C[m]."""
-    p, _, k = counts.shape
-    return np.asarray(nb @ counts.reshape(p, p * k)).reshape(p, p, k)
+    """Counts (R, P, k) pooled over each row's neighbours: sum over m in N(i) of C[m]."""
+    r, p, k = counts.shape
+    return np.asarray(nb @ counts.reshape(r, p * k)).reshape(r, p, k)
 
 
-def _backoff(entry):
-    """Row i of the back-off: entry without i itself (the sequence has no self-moves)."""
+def _backoff(entry, commands=1):
+    """Row i of the back-off: entry without i itself (the sequence has no self-moves).
+    With commands a row may land in its own sensor state (another command changed the
+    state index, not the reading): the back-off is the entry itself."""
     p, k = entry.shape
+    if commands > 1:
+        return np.broadcast_to(entry[None, :, :], (p * commands, p, k)).copy()
     back = np.broadcast_to(entry[None, :, :], (p, p, k)).copy()
     idx = np.arange(p)
     back[idx, idx, :] = 0.0
@@ -106,25 +123,28 @@ def estimate_models(
     entry_prior: float,
     neighbours: np.ndarray | None = None,
     nb_prior: float = 2.0,
+    commands: int = 1,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
     ``stay_resp[t, c]``: weight of transition t as a within-c move; ``occ_resp[t, c]``:
     weight of state cur[t] being in c. Rows back off to the context's occupancy, which
     backs off to the global occupancy, so sparse early windows stay well defined. With
-    ``neighbours`` (P, m) rows first back off to their neighbours' pooled rows.
+    ``neighbours`` (R, m) rows first back off to their neighbours' pooled rows.
     """
-    counts, occ, glob = _counts(prev, cur, stay_resp, occ_resp, n_states)
+    dest = _dest(cur, commands)
+    counts, occ, glob = _counts(prev, dest, stay_resp, occ_resp, n_states, commands)
     entry = _entry(occ, glob, entry_prior)
     rows = counts.sum(axis=1, keepdims=True)
-    back = _backoff(entry)
-    nb = neighbour_matrix(neighbours, n_states)
+    back = _backoff(entry, commands)
+    nb = neighbour_matrix(neighbours, n_states * commands)
     if nb is not None:
         pooled = _pooled(counts, nb)
         back = (pooled + nb_prior * back) / (pooled.sum(axis=1, keepdims=True) + nb_prior)
     trans = (counts + trans_prior * back) / (rows + trans_prior)
     w = np.asarray(weights, dtype=float)
-    return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch))
+    return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch),
+                         commands=int(commands))
 
 
 class _Index:
@@ -132,22 +152,25 @@ class _Index:
     by cur: each leave-one-out count is then one sparse product per EM iteration."""
 
     def __init__(self, prev: np.ndarray, cur: np.ndarray, n_states: int,
-                 neighbours: np.ndarray | None = None) -> None:
+                 neighbours: np.ndarray | None = None, commands: int = 1) -> None:
         import scipy.sparse as sp
 
         n = len(cur)
+        rows = n_states * commands
+        cur = _dest(cur, commands)
         cols = np.arange(n)
         ones = np.ones(n)
         _, self.pair = np.unique(prev * n_states + cur, return_inverse=True)
         m = int(self.pair.max()) + 1 if n else 0
         self.by_pair = sp.csr_matrix((ones, (self.pair, cols)), shape=(m, n))
         self.by_state = sp.csr_matrix((ones, (cur, cols)), shape=(n_states, n))
-        self.by_prev = sp.csr_matrix((ones, (prev, cols)), shape=(n_states, n))
-        self.prev, self.cur = prev, cur
+        self.by_prev = sp.csr_matrix((ones, (prev, cols)), shape=(rows, n))
+        self.prev, self.cur = prev, cur  # cur: the sensor state each transition lands in
         glob = np.bincount(cur, minlength=n_states).astype(float) + 1.0
         self.glob = glob / glob.sum()
         self.n_states = n_states
-        self.nb = neighbour_matrix(neighbours, n_states)
+        self.commands = commands
+        self.nb = neighbour_matrix(neighbours, rows)
         if self.nb is not None:  # flat (prev, cur) cell of each pair, for pooled counts
             self.pair_cell = np.zeros(m, dtype=np.int64)
             self.pair_cell[self.pair] = prev * n_states + cur
@@ -156,9 +179,10 @@ class _Index:
         """Back-off (T, k) through the neighbours' pooled rows. Transition t sits in row
         prev[t], which is not its own neighbour, so pooling needs no leave-one-out."""
         p, k = self.n_states, pair_sum.shape[1]
-        counts = np.zeros((p * p, k))
+        r = p * self.commands
+        counts = np.zeros((r * p, k))
         counts[self.pair_cell] = pair_sum
-        pooled = _pooled(counts.reshape(p, p, k), self.nb)
+        pooled = _pooled(counts.reshape(r, p, k), self.nb)
         return ((pooled[self.prev, self.cur] + nb_prior * back)
                 / (pooled.sum(axis=1)[self.prev] + nb_prior))
 
@@ -170,6 +194,7 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     transition only if the rest of its data predicts it, which also makes the
     log-likelihood an honest score for choosing the number of contexts."""
     ix = index or _Index(prev, cur, n_states)
+    cur = ix.cur
     glob = ix.glob
     pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
     rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
@@ -180,8 +205,11 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     o_j = occ[cur] - occ_resp
     o_tot = occ_tot[None, :] - occ_resp
     entry_j = (o_j + entry_prior * glob[cur][:, None]) / (o_tot + entry_prior)
-    entry_i = (occ[prev] + entry_prior * glob[prev][:, None]) / (occ_tot + entry_prior)
-    back = entry_j / np.maximum(1.0 - entry_i, 1e-12)
+    if ix.commands > 1:  # a row can land in its own sensor state
+        back = entry_j
+    else:
+        entry_i = (occ[prev] + entry_prior * glob[prev][:, None]) / (occ_tot + entry_prior)
+        back = entry_j / np.maximum(1.0 - entry_i, 1e-12)
     if ix.nb is not None:
         back = ix.pooled_factor(pair_sum, back, nb_prior)
     trans = (np.maximum(n_ij, 0.0) + trans_prior * back) / (np.maximum(n_i, 0.0) + trans_prior)
@@ -223,6 +251,7 @@ def fit_models(
     entry_prior: float = 1.0,
     tol: float = 1e-4,
     neighbours: np.ndarray | None = None,
+    commands: int = 1,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -239,7 +268,7 @@ def fit_models(
     priors = {"trans_prior": trans_prior, "entry_prior": entry_prior}
     ll_old = -np.inf
     ll = -np.inf
-    index = _Index(prev, cur, n_states, neighbours)
+    index = _Index(prev, cur, n_states, neighbours, commands)
     for _ in range(n_iter):
         stay, sw = loo_factors(
             prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
@@ -257,6 +286,6 @@ def fit_models(
         ll_old = ll
     models = estimate_models(
         prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
-        neighbours=neighbours, **priors
+        neighbours=neighbours, commands=commands, **priors
     )
     return models, occ, ll

@@ -29,9 +29,9 @@ from ..events import (
 from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
+from .discretizer import Discretizer
 from .estimate import Estimate, assemble, concat, empty
 from .memory import ContextMemory, Signature, signature, similarity
-from .prototypes import Prototypes
 from .recluster import Partition, recluster
 from .spectral import Embedding
 from .state_check import validate_state
@@ -78,7 +78,8 @@ class Learner:
         self.n_transitions = 0
         self.n_duplicates = 0
         self.last_state = -1
-        self.counts = np.zeros((cfg.n_prototypes, cfg.n_prototypes))
+        # windowed counts of (state row -> sensor state) moves
+        self.counts = np.zeros((cfg.n_prototypes * cfg.commands, cfg.n_prototypes))
         self.marginal = self.counts.copy()  # counts as of the last block boundary
         self.p_dup = 0.5  # duplicate rate as of the last block boundary
         self._warm: list[np.ndarray] = []
@@ -159,7 +160,7 @@ class Learner:
         if sum(len(w) for w in self._warm) >= self.config.warmup:
             data = np.vstack(self._warm)
             self._warm = []
-            self.protos.fit_warmup(data)
+            self.protos.fit_warmup(data, self.dims[0])
             states = self.protos.classify(data)
             keep = np.r_[True, states[1:] != states[:-1]]
             seq = states[keep]
@@ -208,7 +209,8 @@ class Learner:
         self.n_samples += n
         if self.n_samples % cfg.block == 0:
             self._end_block()
-        return assemble(states, move, posts, bits, vers, ctxs, start, p_dup, self.n_levels)
+        return assemble(self.protos.dest(states), move, posts, bits, vers, ctxs, start, p_dup,
+                        self.n_levels)
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
@@ -225,7 +227,7 @@ class Learner:
         if self.partition is None:
             c = self.marginal
             row = c[prev].sum(1)
-            lp = np.log2((c[prev, cur] + 1.0 / (c.shape[0] - 1)) / (row + 1.0))
+            lp = np.log2((c[prev, self.protos.dest(cur)] + 1.0 / (c.shape[1] - 1)) / (row + 1.0))
             return np.zeros((len(cur), 0)), lp, np.full((len(cur), self.n_levels), -1)
         post, lp, self.alpha = track(self.partition.models, self.alpha, prev, cur)
         return post, lp, self._contexts_of(post.argmax(1))
@@ -235,10 +237,7 @@ class Learner:
         the prototypes that now cover their old places, so the window's graphs keep
         meaning what was seen."""
         self.window.remap(moved)
-        seq = self.window.ordered()[0]
-        self.counts[:] = 0.0
-        if len(seq) > 1:
-            np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
+        self.counts = self._window_counts()
         self._events.append({"kind": NEW_STATES, "sample": self.n_samples,
                              "states": sorted(moved)})
 
@@ -275,6 +274,14 @@ class Learner:
             out[:, lv] = self.level_ids[lv][cur]
         return out
 
+    def _window_counts(self) -> np.ndarray:
+        """The windowed (state row -> sensor state) counts, rebuilt from the window."""
+        seq = self.window.ordered()[0]
+        counts = np.zeros((self.protos.n_rows, self.protos.n_states))
+        if len(seq) > 1:
+            np.add.at(counts, (seq[:-1], self.protos.dest(seq[1:])), 1.0)
+        return counts
+
     def _append(self, states: np.ndarray, labels: np.ndarray) -> None:
         """Add states to the window, keeping the windowed counts in step (update/revert)."""
         win = self.window
@@ -283,10 +290,10 @@ class Learner:
         drop = max(n_old + len(states) - win.size, 0)
         if drop:
             seq = win.oldest(drop + 1)
-            np.add.at(self.counts, (seq[:-1], seq[1:]), -1.0)
+            np.add.at(self.counts, (seq[:-1], self.protos.dest(seq[1:])), -1.0)
         chain = np.concatenate(([first], states)) if first >= 0 else states
         if len(chain) > 1:
-            np.add.at(self.counts, (chain[:-1], chain[1:]), 1.0)
+            np.add.at(self.counts, (chain[:-1], self.protos.dest(chain[1:])), 1.0)
         win.extend(states, labels[:, 0] if labels.ndim == 2 else labels)
 
     # ------------------------------------------------------------------ re-clustering
@@ -383,7 +390,7 @@ class Learner:
         k, n = part.models.n_contexts, self.config.n_prototypes
         occ = np.zeros((n, k))
         ok = part.labels >= 0
-        np.add.at(occ, (states[1:][ok], part.labels[ok]), 1.0)
+        np.add.at(occ, (self.protos.dest(states[1:][ok]), part.labels[ok]), 1.0)
         sigs = {int(cid): signature(occ[:, j], centers)
                 for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_RECALLED}
         back, before = [], self.signatures
@@ -447,9 +454,14 @@ class Learner:
             version=self.version, levels=self.summary()["levels"],
             n_prototypes=self.config.n_prototypes,
             prototypes=self.protos.centers.copy() if self.protos.ready else None,
-            transition_counts=self.counts.copy(), partition=self.partition,
+            transition_counts=self._state_counts(), partition=self.partition,
             level_ids=tuple(ids.copy() for ids in self.level_ids),
         )
+
+    def _state_counts(self) -> np.ndarray:
+        """Windowed sensor-state transition counts (P, P), summed over commands."""
+        n, u = self.protos.n_states, self.protos.commands
+        return self.counts.reshape(n, u, n).sum(1) if u > 1 else self.counts.copy()
 
     def inspect(self) -> dict[str, Any]:
         """What a viewer shows (see :func:`hsmc.core.inspection.inspect`)."""
@@ -460,10 +472,10 @@ class Learner:
         return self.partition.models if self.partition else None
 
     # ------------------------------------------------------------------ state
-    def _new_prototypes(self) -> Prototypes:
+    def _new_prototypes(self) -> Discretizer:
         cfg = self.config
-        return Prototypes(cfg.n_prototypes, seed=cfg.seed, novelty=cfg.novelty,
-                          scale_decay=1.0 - cfg.block / cfg.window)
+        return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
+                           scale_decay=1.0 - cfg.block / cfg.window)
 
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
@@ -546,17 +558,14 @@ class Learner:
         self._events = copy.deepcopy(meta["events"])
         self.protos = self._new_prototypes()
         if "protos.centers" in a:
-            keys = ("centers", "counts", "usage", "stat", "growth")
-            self.protos.load_state({k: a[f"protos.{k}"] for k in keys})
+            self.protos.load_state({k[7:]: v for k, v in a.items() if k.startswith("protos.")},
+                                   self.dims[0])
         self._warm = [np.array(a["warm"])] if a["warm"].size else []
         self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
         self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
         self.window = TransitionWindow(cfg.window + 1)
         self.window.load_state({k: a[f"window.{k}"] for k in ("states", "labels", "total")})
-        seq = self.window.ordered()[0]
-        self.counts = np.zeros((n, n))
-        if len(seq) > 1:
-            np.add.at(self.counts, (seq[:-1], seq[1:]), 1.0)
+        self.counts = self._window_counts()
         self.alpha = a["alpha"].astype(float)
         keys = ("ids", "points", "weights", "mass")
         self.memory = ContextMemory(capacity=cfg.memory)
@@ -564,14 +573,15 @@ class Learner:
         active = ContextMemory()
         active.load_state({k: a[f"signatures.{k}"] for k in keys})
         self.signatures = dict(zip(active.ids, active.sigs, strict=True))
-        self.marginal = a["marginal"].astype(float) if "marginal" in a else np.zeros((n, n))
+        self.marginal = (a["marginal"].astype(float) if "marginal" in a
+                         else np.zeros_like(self.counts))
         self.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)
                        for i, nxt in enumerate(meta["next_ids"])]
         self.partition = None
         pm = meta["partition"]
         if pm is not None:
             models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
-                                   pm["switch"])
+                                   pm["switch"], cfg.commands)
             emb = None
             if "part.emb.values" in a:
                 emb = Embedding(a["part.emb.values"], a["part.emb.vectors"],

@@ -17,6 +17,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels, fit_models, smooth
 from .hierarchy import meta_levels
 from .recursion import forward
+from .segments import segment_labels
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
 
@@ -46,6 +47,7 @@ def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = Non
         trans_prior=p.trans_prior,
         entry_prior=p.entry_prior,
         neighbours=nbrs,
+        commands=p.commands,
     )
 
 
@@ -162,7 +164,9 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
     fixed or chosen by held-out prediction. Returns labels, k, the embedding, the graph,
     each transition's node and the held-out scores of the k tried."""
-    graph, node = transition_graph(states, n_states)
+    # with commands the graph is over sensor states: which reading follows which is what
+    # the contexts' manifolds are made of; the command only says how fast one moves on it
+    graph, node = transition_graph(states // p.commands, n_states)
     emb = embed(graph, p.k_max + 1, seed=p.seed)
     n_nodes = len(emb.nodes)
 
@@ -171,14 +175,32 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
         lab[emb.nodes] = njw_labels(emb.vectors, max(1, min(k, n_nodes)), seed=p.seed)
         return lab
 
+    dest = states[1:] // p.commands
+    with_segments = p.motor == "command"
+    picked: dict[int, np.ndarray] = {}
+
+    def candidates(k: int) -> list[np.ndarray]:
+        out = [node_labels(k)[node]]
+        if with_segments:
+            out.append(segment_labels(dest, n_states, k, seed=p.seed))
+        return out
+
+    def score(k: int) -> np.ndarray:
+        best = None
+        for lab in candidates(k):
+            ll = _heldout(states, lab, n_states, p, neighbours)
+            if best is None or ll.mean() > best.mean():
+                best, picked[k] = ll, lab
+        return best
+
     scores: dict[int, float] = {}
     if p.k:
         k = p.k
+        if with_segments:
+            score(k)
     else:
-        k, scores = _search_k(
-            lambda kk: _heldout(states, node_labels(kk)[node], n_states, p, neighbours),
-            k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony)
-    labels = _dense(node_labels(k)[node])
+        k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony)
+    labels = _dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
     return labels, k, emb, graph, node, scores
@@ -236,6 +258,8 @@ def recluster(
     models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
     share = gamma.mean(0)
     keep = share >= p.min_share
+    if keep.sum() > p.k_max:  # old contexts plus fresh ones since a change: the largest
+        keep &= share >= np.sort(share)[-p.k_max]  # k_max stay, so k stays bounded
     if not p.k and not keep.all() and keep.any():  # prune contexts that explain ~nothing
         models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p,
                                  nbrs=neighbours)
