@@ -10,7 +10,7 @@ export PYTHONDONTWRITEBYTECODE := 1
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test,worlds,baselines]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -1,4 +1,5 @@
-"""``hsmc sim``: the bundled wall-world simulator as a zenoh publisher of
+"""``hsmc sim``: the bundled simulator (a wall preset or a command-driven world: arm,
+rooms, pendulum) as a zenoh publisher of
 ``hsmc/<agent>/samples`` (and its ground truth on ``hsmc/<agent>/truth``)."""
 
 from __future__ import annotations
@@ -18,16 +19,18 @@ log = logging.getLogger("hsmc.sim")
 
 
 def register(subparsers: Any) -> None:
-    from ..sim.wall import PRESETS
+    from ..sim.worlds import world_names
 
     p = subparsers.add_parser(
         "sim",
         help="the simulator publisher",
-        description="Publish wall-world samples on hsmc/<agent>/samples (BLOCK congestion "
-        "control: nothing is silently dropped) and the truth on hsmc/<agent>/truth.",
+        description="Publish simulated samples (a wall preset, or arm, rooms, pendulum) on "
+        "hsmc/<agent>/samples (BLOCK congestion control: nothing is silently dropped) and "
+        "the truth on hsmc/<agent>/truth.",
     )
-    p.add_argument("--scenario", default="translate5", choices=sorted(PRESETS),
-                   help="simulated world (default translate5)")
+    p.add_argument("--scenario", "--world", default="translate5", choices=world_names(),
+                   help="simulated world: a wall preset or arm, rooms, pendulum (the "
+                   "pendulum needs the worlds extra) (default translate5)")
     p.add_argument("--agent", default="robot1", metavar="ID",
                    help="agent id: publishes on hsmc/ID/samples (default robot1)")
     rate = p.add_mutually_exclusive_group()
@@ -92,10 +95,10 @@ def publish_sim(
     import zenoh
 
     from .. import wire
-    from ..sim.wall import WallWorld, preset
+    from ..sim.worlds import make_world
     from ..types import SampleBatch, TruthBatch
 
-    world = WallWorld(preset(scenario, **(overrides or {})), seed=seed)
+    world = make_world(scenario, seed, **(overrides or {}))
     enc = wire.SAMPLES_PROTOBUF if encoding == "protobuf" else wire.JSON_ENCODING
     tenc = wire.TRUTH_PROTOBUF if encoding == "protobuf" else wire.JSON_ENCODING
     block = zenoh.CongestionControl.BLOCK
@@ -169,13 +172,23 @@ def _await_ack(session: Any, agent: str, last_seq: int, linger: float, pub: Any)
 
 def run(args: argparse.Namespace) -> int:
     from ..sim.wall import parse_phases, preset
+    from ..sim.worlds import is_wall, make_world
 
     stop = StopFlag().install()
+    if not is_wall(args.scenario) and (args.phases or args.sigma_m is not None):
+        print(f"hsmc sim: --phases and --sigma-m are wall-world options; {args.scenario!r} "
+              "is not a wall preset", file=sys.stderr)
+        return 2
     try:
         if args.phases:
             preset(args.scenario, phases=parse_phases(args.phases))
     except ValueError as exc:
         print(f"hsmc sim: --phases: {exc}", file=sys.stderr)
+        return 2
+    try:
+        make_world(args.scenario, args.seed)  # fail now (e.g. no gymnasium), not mid-run
+    except ImportError as exc:
+        print(f"hsmc sim: {exc}", file=sys.stderr)
         return 2
     try:
         session = open_session(args)

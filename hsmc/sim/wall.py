@@ -132,9 +132,9 @@ class Chunk:
     t: np.ndarray  # (n,) float64 seconds
     motor: np.ndarray  # (n, 1)
     sensor: np.ndarray  # (n, 1)
-    config: np.ndarray  # (n,) int64 configuration index (-1 in the continuous world)
-    d: np.ndarray  # (n,) wall distance
-    phi: np.ndarray  # (n,) wall normal angle
+    config: np.ndarray  # (n,) int64 configuration / context index (-1: continuous world)
+    d: np.ndarray  # (n,) wall distance; other worlds: the context's physical parameter
+    phi: np.ndarray  # (n,) wall normal angle (0 in the other worlds)
 
     def __len__(self) -> int:
         return len(self.seq)
@@ -161,6 +161,12 @@ class WallWorld:
 
     config: WorldConfig = field(default_factory=WorldConfig)
     seed: int = 0
+    motor_kind = "position"  # the sensor is a function of the motor (the heading)
+
+    @property
+    def n_contexts(self) -> int:
+        """Number of configurations (0 in the continuous world: no discrete context)."""
+        return self.config.n_configs
 
     def __post_init__(self) -> None:
         streams = np.random.SeedSequence(self.seed).spawn(5)
