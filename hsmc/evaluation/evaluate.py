@@ -1,5 +1,8 @@
-"""``hsmc eval``: simulator -> learner in-process, scored against the ground truth and
-against the paper's batch method, on the second half of each run."""
+"""``hsmc eval``: simulator -> learner in-process, scored against the ground truth, the
+label-trained ceiling and the comparison methods (the paper's, a Gaussian HMM), on the
+second half of each run. Any world of :func:`hsmc.sim.worlds.make_world` runs; the
+learner is told the world's ``motor_kind`` (``LearnerConfig.motor``) unless ``--motor``
+says otherwise."""
 
 from __future__ import annotations
 
@@ -13,9 +16,11 @@ import numpy as np
 
 from ..core.config import LearnerConfig
 from ..core.learner import Learner
-from ..sim.wall import PRESETS, WallWorld, parse_phases, preset
+from ..sim.wall import parse_phases
+from ..sim.worlds import is_wall, make_world, world_names
 from . import openworld
-from .baseline import paper_labels, paper_states
+from .comparisons import comparison_columns
+from .hmm import require_hmmlearn
 from .metrics import (
     adjusted_rand,
     eta_squared,
@@ -26,29 +31,32 @@ from .metrics import (
 from .trace import trace_of_parts
 from .truth import distance_bins
 
-__all__ = ["evaluate_run", "evaluate", "parse_seeds", "register"]
+__all__ = ["evaluate_run", "evaluate", "parse_seeds", "parse_baselines", "register"]
 
 METRICS = (
     "ari_level1", "ari_top", "bits_per_step", "marginal_bits_per_step",
     "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
     "paper_ari_state", "paper_ari_transition", "samples_per_s", "largest_share",
     "ari_last_phase", "ari_last_phase_top", "ari_last_phase_10k", "detection_latency_max",
-    "id_recall",
+    "id_recall", "ceiling_ari_top", "hmm_ari", "hmm_ari_3k",
 )
 
 
 MIN_REFERENCE = 2000  # samples the reference models (oracles, marginal) need to be fitted
+COMMAND_WORLD_STEPS = 40000  # default run length of the command-driven worlds
 
 
 @dataclass(frozen=True)
 class RunSpec:
     scenario: str
     seed: int
-    steps: int | None = None  # None: the world's schedule, or 60 000 without one
+    steps: int | None = None  # None: the world's schedule, or 60 000 (40 000: command worlds)
     batch: int = 100
     k: int | None = None
     sigma_m: float | None = None
-    baseline: bool = True
+    baseline: bool = True  # the paper's method
+    hmm: bool = False  # the Gaussian HMM baseline (needs the baselines extra)
+    motor: str | None = None  # LearnerConfig.motor; None: the world's motor_kind
     passes: int = 1  # the same stream fed this many times (scored on the last pass)
     phases: str | None = None  # override the world's schedule ("40000:0,1,2;40000:0-4")
     trace_every: int = 0  # > 0: add run["trace"], every n-th sample of the scored pass
@@ -63,19 +71,27 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
+def parse_baselines(text: str) -> set[str]:
+    """'paper,hmm' -> {'paper', 'hmm'}; 'none' -> set(). Unknown names raise ValueError."""
+    names = {p.strip() for p in text.split(",") if p.strip()}
+    bad = names - {"paper", "hmm", "none"}
+    if bad or not names:
+        raise ValueError(f"bad --baseline {text!r}: use paper, hmm, none or paper,hmm")
+    return names - {"none"}
+
+
 def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> dict:
     """One seeded run; metrics over its second half. With ``spec.trace_every`` the run
     also holds ``"trace"``: a :class:`~hsmc.evaluation.trace.Trace` of the last pass, for
     ``--plot`` (not JSON; the metrics do not depend on it)."""
-    over: dict = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
-    if spec.phases:
-        over["phases"] = parse_phases(spec.phases)
-    world_cfg = preset(spec.scenario, **over)
-    steps = spec.steps or (sum(n for n, _ in world_cfg.phases) if world_cfg.phases else 60000)
-    chunk = WallWorld(world_cfg, seed=spec.seed).step(steps)
+    world, world_cfg, steps = _world(spec)
+    chunk = world.step(steps)
     cfg = learner_config or LearnerConfig()
     if spec.k is not None:
         cfg = cfg.replace(k=spec.k)
+    motor_kind = spec.motor or world.motor_kind
+    if cfg.motor != motor_kind:
+        cfg = cfg.replace(motor=motor_kind)
     learner = Learner(cfg)
     motor = np.tile(chunk.motor, (spec.passes, 1))
     sensor = np.tile(chunk.sensor, (spec.passes, 1))
@@ -89,7 +105,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     surprise = np.concatenate([p.surprise for p in parts])[total - steps :]
     half = steps // 2 if spec.passes == 1 else 0
     h = slice(half, None)
-    continuous = world_cfg.continuous
+    continuous = world_cfg is not None and world_cfg.continuous
     truth = distance_bins(chunk.d, world_cfg.distance_range) if continuous else chunk.config
     w0 = int(np.argmax(states >= 0))  # reference models learn from the same samples
     sw, tw = states[w0:], truth[w0:]
@@ -116,20 +132,32 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
         "samples_per_s": total / elapsed,
-        "paper_ari_state": None, "paper_ari_transition": None,
+        "motor": motor_kind,
     }
     run.update(_open_world(truth, ctx, world_cfg, h, continuous))
-    if spec.baseline and not continuous:
-        x = np.hstack([chunk.motor, chunk.sensor])
-        s = paper_states(x, cfg.n_prototypes, seed=spec.seed)
-        k = world_cfg.n_configs
-        run["paper_ari_state"] = adjusted_rand(truth[h], paper_labels(s, k)[h])
-        run["paper_ari_transition"] = adjusted_rand(
-            truth[h], paper_labels(s, k, level="transition")[h])
+    run.update(comparison_columns(
+        np.hstack([chunk.motor, chunk.sensor]), truth, world.n_contexts, seed=spec.seed,
+        config=cfg, paper=spec.baseline and not continuous, hmm=spec.hmm and not continuous))
     if spec.trace_every > 0:
-        starts = world_cfg.phase_starts() if world_cfg.phases else ()
+        starts = world_cfg.phase_starts() if world_cfg is not None and world_cfg.phases else ()
         run["trace"] = trace_of_parts(parts, total - steps, spec.trace_every, truth, starts)
     return run
+
+
+def _world(spec: RunSpec):
+    """(world, its WorldConfig for a wall preset else None, steps of one pass)."""
+    if not is_wall(spec.scenario):
+        if spec.sigma_m is not None or spec.phases:
+            raise ValueError(f"--sigma-m and --phases are wall-world options; {spec.scenario!r} "
+                             "is not a wall preset")
+        return make_world(spec.scenario, spec.seed), None, spec.steps or COMMAND_WORLD_STEPS
+    over: dict = {} if spec.sigma_m is None else {"sigma_m": spec.sigma_m}
+    if spec.phases:
+        over["phases"] = parse_phases(spec.phases)
+    world = make_world(spec.scenario, spec.seed, **over)
+    world_cfg = world.config
+    steps = spec.steps or (sum(n for n, _ in world_cfg.phases) if world_cfg.phases else 60000)
+    return world, world_cfg, steps
 
 
 def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
@@ -143,7 +171,7 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
                  "largest_share": openworld.largest_share(top[h]),
                  "ari_last_phase": None, "ari_last_phase_top": None, "ari_last_phase_10k": None,
                  "detection_latency": None, "detection_latency_max": None, "id_recall": None}
-    if continuous or not world_cfg.phases:
+    if continuous or world_cfg is None or not world_cfg.phases:
         return out
     starts = [int(v) for v in world_cfg.phase_starts()]
     a, b = starts[-1] + 3000, starts[-1] + 10000
@@ -193,13 +221,13 @@ def _fmt(v) -> str:
 def _table(result: dict) -> str:
     cols = ["seed", "ari_level1", "ari_top", "contexts_found", "bits_per_step",
             "marginal_bits_per_step", "oracle_bits_per_step", "filter_oracle_bits_per_step",
-            "switch_latency", "eta2",
-            "paper_ari_state", "paper_ari_transition", "samples_per_s"]
+            "switch_latency", "eta2", "ceiling_ari_top",
+            "paper_ari_state", "paper_ari_transition", "hmm_ari", "hmm_ari_3k", "samples_per_s"]
     rows = [[str(r["seed"])] + [_fmt(r[c]) for c in cols[1:]] for r in result["runs"]]
     rows.append(["median"] + [_fmt(result["median"].get(c)) for c in cols[1:]])
     short = ["seed", "ari_l1", "ari_top", "found", "bits", "marginal", "oracle", "f_oracle",
              "latency",
-             "eta2", "paper_st", "paper_tr", "samples/s"]
+             "eta2", "ceiling", "paper_st", "paper_tr", "hmm", "hmm_3k", "samples/s"]
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(short)]
     lines = ["  ".join(h.rjust(w) for h, w in zip(short, widths, strict=True))]
     lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
@@ -221,8 +249,12 @@ def run(args: argparse.Namespace) -> int:
             from .plot import require_pyplot
 
             require_pyplot()  # fail before the runs, not after them
+        baselines = parse_baselines("none" if args.no_baseline else args.baseline)
+        if "hmm" in baselines:
+            require_hmmlearn()  # fail before the runs, not after them
         result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
-                          sigma_m=args.sigma_m, baseline=not args.no_baseline,
+                          sigma_m=args.sigma_m, baseline="paper" in baselines,
+                          hmm="hmm" in baselines, motor=args.motor,
                           passes=args.passes, phases=args.phases,
                           trace_every=10 if args.plot else 0)
         traces = [r.pop("trace") for r in result["runs"] if "trace" in r]
@@ -251,18 +283,27 @@ def register(sub) -> None:
         "last pass): ARI per level, bits per step against three reference models, the "
         "paper's batch method, and for scheduled worlds the open-world metrics. Defaults: "
         "5 seeds x 60 000 steps; one progress line per seed on stderr.")
-    p.add_argument("--scenario", choices=sorted(PRESETS), default="translate5",
-                   help="the world (default translate5)")
+    p.add_argument("--scenario", choices=world_names(), default="translate5",
+                   help="the world: a wall preset or a command-driven world (arm, rooms, "
+                   "pendulum; the pendulum needs the worlds extra) (default translate5)")
     p.add_argument("--seeds", default="0-4", help="seeds to run, e.g. 0-4 or 1,3,5 (default 0-4)")
     p.add_argument("--steps", type=int, default=None,
-                   help="steps per pass (default: the scenario's schedule, else 60000)")
+                   help="steps per pass (default: the scenario's schedule, else 60000; "
+                   f"{COMMAND_WORLD_STEPS} for arm, rooms, pendulum)")
     p.add_argument("--passes", type=int, default=1,
                    help="feed the same stream N times; score the last pass")
     p.add_argument("--phases", default=None,
                    help="schedule of active configurations, e.g. '40000:0,1,2;40000:0-4'")
     p.add_argument("--k", type=int, default=None, help="fix the number of level-1 contexts")
     p.add_argument("--sigma-m", type=float, default=None, help="override the motor step")
-    p.add_argument("--no-baseline", action="store_true", help="skip the paper's method")
+    p.add_argument("--baseline", default="paper",
+                   help="comparison methods, comma-separated: paper (the paper's batch "
+                   "method), hmm (hmmlearn GaussianHMM with k and 3k states; needs the "
+                   "baselines extra), none (default paper)")
+    p.add_argument("--no-baseline", action="store_true", help="same as --baseline none")
+    p.add_argument("--motor", choices=["position", "command"], default=None,
+                   help="LearnerConfig.motor for the learner (default: the world's own, "
+                   "'position' at the wall, 'command' in arm, rooms, pendulum)")
     p.add_argument("--json", action="store_true", help="one JSON object: runs, median")
     p.add_argument("--plot", metavar="OUT.png", default=None,
                    help="draw the per-block ARI curves and the first seed's level-1 "

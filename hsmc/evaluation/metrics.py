@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import comb
 
-__all__ = ["adjusted_rand", "eta_squared", "switch_latency", "reference_bits"]
+__all__ = ["adjusted_rand", "eta_squared", "switch_latency", "reference_bits",
+           "label_trained_filter", "filter_oracle_bits"]
 
 
 def adjusted_rand(truth: np.ndarray, pred: np.ndarray) -> float:
@@ -84,12 +85,13 @@ def reference_bits(states, config, n_states, half) -> tuple[float, float]:
             _model_bits(states, cfg, train, test, n_states))
 
 
-def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
-                       neighbours=None):
-    """Bits per step over steps >= half of the learner's own model class (sticky
-    switching filter) with per-context models estimated from the TRUE labels of the
-    steps before half: the ceiling for a causal learner, which, unlike a model told the
-    configuration at every step, must pay to notice each switch."""
+def label_trained_filter(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
+                         neighbours=None):
+    """The learner's model class (sticky switching filter) with per-context models
+    estimated from the TRUE labels of the steps before ``half``, run causally over the
+    transitions (duplicates dropped) from ``half`` on. Returns (posterior (T, k), log2
+    predictive probabilities (T,), the sample index each transition ends at (T,), the
+    number of training transitions)."""
     from ..core.contexts import estimate_models
     from ..core.tracker import track
 
@@ -106,7 +108,17 @@ def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_pr
         switch=float(1.0 - stay.mean()), weights=onehot[~stay].sum(0) + 1.0,
         trans_prior=trans_prior, entry_prior=entry_prior, neighbours=neighbours,
     )
-    _, lp, _ = track(models, np.full(k, 1.0 / k), prev[n_tr - 1 :], cur[n_tr - 1 :])
+    post, lp, _ = track(models, np.full(k, 1.0 / k), prev[n_tr - 1 :], cur[n_tr - 1 :])
+    return post, lp, idx[n_tr:], n_tr
+
+
+def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
+                       neighbours=None):
+    """Bits per step over steps >= half of the label-trained filter
+    (:func:`label_trained_filter`): the ceiling for a causal learner, which, unlike a
+    model told the configuration at every step, must pay to notice each switch."""
+    _, lp, _, n_tr = label_trained_filter(states, config, n_states, half, trans_prior,
+                                          entry_prior, neighbours)
     p_dup = (half - n_tr + 1.0) / (half + 2.0)
     n_test = len(states) - half
     n_moves = len(lp)
