@@ -53,8 +53,9 @@ def test_hmm_baseline_with_k_and_3k_states():
     c = make_world("rooms", 0).step(8000)
     x = np.hstack([c.motor, c.sensor])
     # measured 0.000 with 3 states (it models the commands), 0.769 with 9 (rooms x regions)
-    assert abs(hmm_ari(x, c.config, 4000, 3)) < 0.2
-    assert hmm_ari(x, c.config, 4000, 9) > 0.6
+    assert abs(hmm_ari(x, c.config, 4000, 3)[0]) < 0.2
+    ari_9, cov = hmm_ari(x, c.config, 4000, 9)
+    assert ari_9 > 0.6 and cov == "full"
     with pytest.raises(ValueError, match="k >= 1"):
         hmm_ari(x, c.config, 4000, 0)
 
