@@ -6,7 +6,10 @@ velocity answers a torque (the angular acceleration is 3 g / (2 l) sin(theta) +
 3 / (m l^2) u, so the torque's effect scales with 1 / m), and at small torques gravity
 dominates and every mass looks the same. The motor is the torque command
 (``motor_kind = "command"``); the sensor is the engine's observation (cos theta,
-sin theta, theta-dot).
+sin theta, theta-dot). The policy is a smooth random torque minus a brake on theta-dot:
+Pendulum-v1 has no friction, so without the brake a light pendulum would spin at the
+speed cap forever and keep spinning after the mass switches; with it each mass settles
+into its own regime (the light one swings wide and fast, the heavy one barely answers).
 
 gymnasium is an optional extra (``pip install -e '.[worlds]'``): it is imported when a
 pendulum world is made, never by the rest of hsmc. The engine steps one sample at a time
