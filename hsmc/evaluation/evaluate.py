@@ -28,6 +28,7 @@ from .metrics import (
     reference_bits,
     switch_latency,
 )
+from .table import format_table
 from .trace import trace_of_parts
 from .truth import distance_bins
 
@@ -210,30 +211,6 @@ def evaluate(scenario: str, seeds: list[int], **kw) -> dict:
     return {"runs": runs, "median": median(runs)}
 
 
-def _fmt(v) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, list):
-        return "/".join(f"{x:g}" for x in v)
-    return f"{v:.3f}" if abs(v) < 100 else f"{v:,.0f}"
-
-
-def _table(result: dict) -> str:
-    cols = ["seed", "ari_level1", "ari_top", "contexts_found", "bits_per_step",
-            "marginal_bits_per_step", "oracle_bits_per_step", "filter_oracle_bits_per_step",
-            "switch_latency", "eta2", "ceiling_ari_top",
-            "paper_ari_state", "paper_ari_transition", "hmm_ari", "hmm_ari_3k", "samples_per_s"]
-    rows = [[str(r["seed"])] + [_fmt(r[c]) for c in cols[1:]] for r in result["runs"]]
-    rows.append(["median"] + [_fmt(result["median"].get(c)) for c in cols[1:]])
-    short = ["seed", "ari_l1", "ari_top", "found", "bits", "marginal", "oracle", "f_oracle",
-             "latency",
-             "eta2", "ceiling", "paper_st", "paper_tr", "hmm", "hmm_3k", "samples/s"]
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(short)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(short, widths, strict=True))]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join(lines)
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         seeds = parse_seeds(args.seeds)
@@ -271,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         scored = "last pass scored" if args.passes > 1 else "second half scored"
         print(f"{args.scenario} ({result['runs'][0]['steps']} steps, {scored})")
-        print(_table(result))
+        print(format_table(result))
     return 0
 
 

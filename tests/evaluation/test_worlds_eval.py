@@ -85,3 +85,11 @@ def test_bad_world_options_are_one_line(args):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_hmm_without_hmmlearn_names_the_extra(monkeypatch):
+    from hsmc.evaluation.hmm import require_hmmlearn
+
+    monkeypatch.setitem(sys.modules, "hmmlearn", None)  # import hmmlearn -> ImportError
+    with pytest.raises(ImportError, match=r"pip install -e '\.\[baselines\]'"):
+        require_hmmlearn()
