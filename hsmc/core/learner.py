@@ -209,8 +209,7 @@ class Learner:
         self.n_samples += n
         if self.n_samples % cfg.block == 0:
             self._end_block()
-        return assemble(self.protos.dest(states), move, posts, bits, vers, ctxs, start, p_dup,
-                        self.n_levels)
+        return assemble(states, move, posts, bits, vers, ctxs, start, p_dup, self.n_levels)
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""

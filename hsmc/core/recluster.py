@@ -182,7 +182,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
     def candidates(k: int) -> list[np.ndarray]:
         out = [node_labels(k)[node]]
         if with_segments:
-            out.append(segment_labels(dest, n_states, k, seed=p.seed))
+            out.append(segment_labels(states[:-1], dest, n_states, k, seed=p.seed))
         return out
 
     def score(k: int) -> np.ndarray:

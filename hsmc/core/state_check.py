@@ -143,7 +143,7 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     _int(meta, "n_duplicates", 0, n_samples)
     if n_trans > n_samples:  # type: ignore[operator]
         _fail("n_transitions", f"{n_trans} > n_samples {n_samples}")
-    _int(meta, "last_state", -1, n - 1)
+    _int(meta, "last_state", -1, n * int(cfg.commands) - 1)
     _int(meta, "version")
     _int(meta, "next_trigger")
     _float(meta, "p_dup", 0.0, 1.0)
@@ -161,34 +161,23 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     for i in range(len(next_ids)):
         _int({f"next_ids[{i}]": next_ids[i]}, f"next_ids[{i}]")
     # -- prototypes -----------------------------------------------------------------
+    u = int(cfg.commands)  # state rows per sensor state (1: motor is a position)
+    r = n * u
+    buf_dim = dim  # samples hold motor and sensor columns
     if "protos.centers" in state:
-        c = _arr(state, "protos.centers", "f", 2, (n, dim))
-        d = c.shape[1]
-        if dim is None and not 2 <= d <= 2048:
-            _fail("protos.centers", f"dimension {d} outside 2..2048")
-        for k in ("counts", "usage"):
-            _range(f"protos.{k}", _arr(state, f"protos.{k}", "f", 1, (n,)), 0, float(MAX_COUNT))
-        stat = _arr(state, "protos.stat", "f", 1, (2 * d + 1,))
-        cnt, tot, sq = stat[0], stat[1 : 1 + d], stat[1 + d :]
-        if not cnt >= 1 or (sq < 0).any() or (sq / cnt - (tot / cnt) ** 2 < -1e-6 * (
-                1 + sq / cnt)).any():
-            _fail("protos.stat", "not a count, sums and sums of squares of samples")
-        mean = tot / cnt
-        std = np.sqrt(np.maximum(sq / cnt - mean * mean, 0.0))
-        if (np.abs(c - mean) > 1e4 * np.maximum(std, 1e-6)).any():
-            _fail("protos.stat", "inconsistent with protos.centers (centers far outside the "
-                  "spread of the samples)")
-        g = _arr(state, "protos.growth", "f", 1, (2,))
-        if not g[0] > 0 or g[1] < 0 or g[1] != int(g[1]):
-            _fail("protos.growth", "expected a typical distance > 0 and a count >= 0")
-        dim = d
+        sensor_dim = None if dim is None or u == 1 else int(dims[1])  # type: ignore[index]
+        d = _check_protos(state, "protos", n, dim if u == 1 else sensor_dim)
+        if u > 1:
+            _check_protos(state, "protos.cmd", u,
+                          None if dim is None else int(dims[0]))  # type: ignore[index]
+        dim = d  # the space signatures live in
     elif n_samples and n_samples >= cfg.warmup:  # type: ignore[operator]
         _fail("protos.centers", "missing after the warm-up")
     # -- buffers ----------------------------------------------------------------------
     for name in ("warm", "block_x"):
         a = _arr(state, name, "f", 2)
-        if a.size and dim is not None and a.shape[1] != dim:
-            _fail(name, f"dimension {a.shape[1]}, expected {dim}")
+        if a.size and buf_dim is not None and a.shape[1] != buf_dim:
+            _fail(name, f"dimension {a.shape[1]}, expected {buf_dim}")
         if a.size and a.shape[1] > 2048:
             _fail(name, "dimension beyond 2048")
     warm = state["warm"]
@@ -200,12 +189,12 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _fail("block_s", f"{len(bs)} entries for {len(bx) if bx.size else 0} block rows")
     if bx.size and len(bx) > cfg.block:
         _fail("block_x", f"{len(bx)} rows > block {cfg.block}")
-    _range("block_s", bs, 0, n)
+    _range("block_s", bs, 0, r)
     # -- window -----------------------------------------------------------------------
     ws = _arr(state, "window.states", "i", 1)
     if len(ws) > cfg.window + 1:
         _fail("window.states", f"{len(ws)} entries > window + 1 = {cfg.window + 1}")
-    _range("window.states", ws, 0, n)
+    _range("window.states", ws, 0, r)
     wl = _arr(state, "window.labels", "i", 1, (len(ws),))
     wt = state.get("window.total")
     if not isinstance(wt, np.ndarray) or wt.shape != () or wt.dtype.kind not in "iu":
@@ -246,13 +235,13 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     _prob("alpha", alpha, 0)
     if pm is None:
         if "marginal" in state:
-            _range("marginal", _arr(state, "marginal", "f", 2, (n, n)), 0, float(MAX_COUNT))
+            _range("marginal", _arr(state, "marginal", "f", 2, (r, n)), 0, float(MAX_COUNT))
         if alpha.size:
             _fail("alpha", f"{alpha.size} entries but no partition")
     else:
         if not isinstance(pm, dict):
             _fail("partition", "expected an object")
-        trans = _arr(state, "part.trans", "f", 3, (n, n, None))
+        trans = _arr(state, "part.trans", "f", 3, (r, n, None))
         k = trans.shape[2]
         if not 1 <= k <= max(cfg.k_max, 1) * 8:
             _fail("part.trans", f"{k} contexts")
@@ -296,9 +285,34 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         ps = _arr(state, "pending.states", "i", 1)
         if len(ps) > cfg.window + 1:
             _fail("pending.states", "longer than the window")
-        _range("pending.states", ps, 0, n)
+        _range("pending.states", ps, 0, r)
         _range("pending.labels", _arr(state, "pending.labels", "i", 1, (max(len(ps) - 1, 0),)),
                -1, max(int(next_ids[0]), 1))
         if "pending.neighbours" in state:
-            nb = _arr(state, "pending.neighbours", "i", 2, (n, None))
-            _range("pending.neighbours", nb, 0, n)
+            nb = _arr(state, "pending.neighbours", "i", 2, (r, None))
+            _range("pending.neighbours", nb, 0, r)
+
+
+def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -> int:
+    """One prototype set (centers, counts, usage, scale statistics, growth); returns its
+    dimension."""
+    c = _arr(state, f"{prefix}.centers", "f", 2, (n, dim))
+    d = c.shape[1]
+    if dim is None and not 1 <= d <= 2048:
+        _fail(f"{prefix}.centers", f"dimension {d} outside 1..2048")
+    for k in ("counts", "usage"):
+        _range(f"{prefix}.{k}", _arr(state, f"{prefix}.{k}", "f", 1, (n,)), 0, float(MAX_COUNT))
+    stat = _arr(state, f"{prefix}.stat", "f", 1, (2 * d + 1,))
+    cnt, tot, sq = stat[0], stat[1 : 1 + d], stat[1 + d :]
+    if not cnt >= 1 or (sq < 0).any() or (sq / cnt - (tot / cnt) ** 2 < -1e-6 * (
+            1 + sq / cnt)).any():
+        _fail(f"{prefix}.stat", "not a count, sums and sums of squares of samples")
+    mean = tot / cnt
+    std = np.sqrt(np.maximum(sq / cnt - mean * mean, 0.0))
+    if (np.abs(c - mean) > 1e4 * np.maximum(std, 1e-6)).any():
+        _fail(f"{prefix}.stat", f"inconsistent with {prefix}.centers (centers far outside "
+              "the spread of the samples)")
+    g = _arr(state, f"{prefix}.growth", "f", 1, (2,))
+    if not g[0] > 0 or g[1] < 0 or g[1] != int(g[1]):
+        _fail(f"{prefix}.growth", "expected a typical distance > 0 and a count >= 0")
+    return d

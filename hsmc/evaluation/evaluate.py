@@ -114,7 +114,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     # the reference models are fitted on the samples between the warm-up and the half;
     # with fewer than MIN_REFERENCE of them their figures would mean nothing: None
     fit_refs = ref_half >= MIN_REFERENCE
-    marginal, oracle = (reference_bits(sw, tw, cfg.n_prototypes, ref_half) if fit_refs
+    marginal, oracle = (reference_bits(sw, tw, cfg.n_prototypes, ref_half, cfg.commands) if fit_refs
                         else (None, None))
     nbrs = learner.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
     summary = learner.summary()
@@ -128,7 +128,8 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "oracle_bits_per_step": oracle,
         "filter_oracle_bits_per_step": filter_oracle_bits(
             sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.trans_prior,
-            entry_prior=cfg.entry_prior, neighbours=nbrs) if fit_refs else None,
+            entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
+        if fit_refs else None,
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,

@@ -50,43 +50,46 @@ def switch_latency(truth: np.ndarray, pred: np.ndarray) -> float:
     return float(np.median(lat)) if len(lat) else float("nan")
 
 
-def _model_bits(states, labels, train, test, n_states, prior=2.0) -> float:
+def _model_bits(states, labels, train, test, n_states, prior=2.0, commands=1) -> float:
     """Bits per step of a next-state model per label, fitted on ``train`` steps and
     scored on ``test`` steps: a duplicate rate plus P(next | current, label) backed off to
-    the label's occupancy (the same smoothing as the learner's context models)."""
+    the label's occupancy (the same smoothing as the learner's context models). With
+    ``commands`` > 1 states are (sensor state, command) rows and what is predicted is the
+    next sensor state, as the learner does."""
     prev, cur, lab = states[:-1], states[1:], labels[1:]
     moved = prev != cur
+    dest = cur // commands
     tr, te = train[1:], test[1:]
     p_dup = (np.sum(~moved & tr) + 1.0) / (np.sum(tr) + 2.0)
     k = int(lab.max()) + 1
     m = tr & moved
-    counts = np.zeros((k, n_states, n_states))
-    np.add.at(counts, (lab[m], prev[m], cur[m]), 1.0)
+    counts = np.zeros((k, n_states * commands, n_states))
+    np.add.at(counts, (lab[m], prev[m], dest[m]), 1.0)
     occ = counts.sum(1) + 1.0  # (k, P) landing counts
     occ /= occ.sum(1, keepdims=True)
     rows = counts.sum(2)
     e = te & moved
-    pl, pp, pc = lab[e], prev[e], cur[e]
-    back = occ[pl, pc] / (1.0 - occ[pl, pp])
+    pl, pp, pc = lab[e], prev[e], dest[e]
+    back = occ[pl, pc] if commands > 1 else occ[pl, pc] / (1.0 - occ[pl, pp])
     p = (counts[pl, pp, pc] + prior * back) / (rows[pl, pp] + prior)
     bits = np.full(int(te.sum()), -np.log2(p_dup))
     bits[moved[te]] = -np.log2(1.0 - p_dup) - np.log2(p)
     return float(bits.mean())
 
 
-def reference_bits(states, config, n_states, half) -> tuple[float, float]:
+def reference_bits(states, config, n_states, half, commands=1) -> tuple[float, float]:
     """(marginal, oracle) bits per step over steps >= half: a model without contexts,
     and one told the true configuration; both fitted on the steps before half."""
     idx = np.arange(len(states))
     train, test = idx < half, idx >= half
     zeros = np.zeros(len(states), dtype=np.int64)
     _, cfg = np.unique(config, return_inverse=True)
-    return (_model_bits(states, zeros, train, test, n_states),
-            _model_bits(states, cfg, train, test, n_states))
+    return (_model_bits(states, zeros, train, test, n_states, commands=commands),
+            _model_bits(states, cfg, train, test, n_states, commands=commands))
 
 
 def label_trained_filter(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
-                         neighbours=None):
+                         neighbours=None, commands=1):
     """The learner's model class (sticky switching filter) with per-context models
     estimated from the TRUE labels of the steps before ``half``, run causally over the
     transitions (duplicates dropped) from ``half`` on. Returns (posterior (T, k), log2
@@ -107,18 +110,19 @@ def label_trained_filter(states, config, n_states, half, trans_prior=2.0, entry_
         prev[: n_tr - 1], cur[: n_tr - 1], onehot * stay[:, None], onehot, n_states,
         switch=float(1.0 - stay.mean()), weights=onehot[~stay].sum(0) + 1.0,
         trans_prior=trans_prior, entry_prior=entry_prior, neighbours=neighbours,
+        commands=commands,
     )
     post, lp, _ = track(models, np.full(k, 1.0 / k), prev[n_tr - 1 :], cur[n_tr - 1 :])
     return post, lp, idx[n_tr:], n_tr
 
 
 def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
-                       neighbours=None):
+                       neighbours=None, commands=1):
     """Bits per step over steps >= half of the label-trained filter
     (:func:`label_trained_filter`): the ceiling for a causal learner, which, unlike a
     model told the configuration at every step, must pay to notice each switch."""
     _, lp, _, n_tr = label_trained_filter(states, config, n_states, half, trans_prior,
-                                          entry_prior, neighbours)
+                                          entry_prior, neighbours, commands)
     p_dup = (half - n_tr + 1.0) / (half + 2.0)
     n_test = len(states) - half
     n_moves = len(lp)

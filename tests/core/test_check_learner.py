@@ -37,6 +37,16 @@ def test_worlds(world):
     check_learner(LearnerConfig(**SHORT), *stream(world, seed=2))
 
 
+@pytest.mark.parametrize("world", ["rooms", "arm"])
+def test_command_worlds(world):
+    """Command mode (two prototype sets, action-conditioned rows, segment seeds) keeps
+    every property, through novel prototypes and change-triggered re-clusterings."""
+    from hsmc.sim import make_world
+
+    c = make_world(world, seed=3).step(STEPS)
+    check_learner(LearnerConfig(**SHORT, motor="command", n_commands=4), c.motor, c.sensor)
+
+
 def test_a_broken_property_is_caught(monkeypatch):
     """The suite can fail: a learner whose estimates depend on the batching is reported."""
     from hsmc.core import learner as learner_mod
