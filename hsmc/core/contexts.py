@@ -90,10 +90,19 @@ def neighbour_matrix(neighbours: np.ndarray | None, n_states: int):
                          shape=(n_states, n_states))
 
 
-def _pooled(counts: np.ndarray, nb) -> np.ndarray:
-    """Counts (R, P, k) pooled over each row's neighbours: sum over m in N(i) of C[m]."""
+def _pooled(counts: np.ndarray, nb, commands: int = 1) -> np.ndarray:
+    """Counts (R, P, k) pooled over each row's neighbours: sum over m in N(i) of C[m].
+
+    ``nb`` is over sensor states. With commands the neighbours of row (s, u) are every
+    command at s and at s's neighbours, the row itself excluded
+    (:func:`hsmc.core.discretizer.row_neighbours`); summed per state first, that is one
+    (P, P) product instead of an (R, R) one."""
     r, p, k = counts.shape
-    return np.asarray(nb @ counts.reshape(r, p * k)).reshape(r, p, k)
+    if commands == 1:
+        return np.asarray(nb @ counts.reshape(r, p * k)).reshape(r, p, k)
+    per_state = counts.reshape(p, commands, p * k).sum(1)  # (P, P k)
+    near = per_state + np.asarray(nb @ per_state)
+    return (near[:, None, :] - counts.reshape(p, commands, p * k)).reshape(r, p, k)
 
 
 def _backoff(entry, commands=1):
@@ -137,9 +146,9 @@ def estimate_models(
     entry = _entry(occ, glob, entry_prior)
     rows = counts.sum(axis=1, keepdims=True)
     back = _backoff(entry, commands)
-    nb = neighbour_matrix(neighbours, n_states * commands)
+    nb = neighbour_matrix(neighbours, n_states)
     if nb is not None:
-        pooled = _pooled(counts, nb)
+        pooled = _pooled(counts, nb, commands)
         back = (pooled + nb_prior * back) / (pooled.sum(axis=1, keepdims=True) + nb_prior)
     trans = (counts + trans_prior * back) / (rows + trans_prior)
     w = np.asarray(weights, dtype=float)
@@ -170,7 +179,7 @@ class _Index:
         self.glob = glob / glob.sum()
         self.n_states = n_states
         self.commands = commands
-        self.nb = neighbour_matrix(neighbours, rows)
+        self.nb = neighbour_matrix(neighbours, n_states)
         if self.nb is not None:  # flat (prev, cur) cell of each pair, for pooled counts
             self.pair_cell = np.zeros(m, dtype=np.int64)
             self.pair_cell[self.pair] = prev * n_states + cur
@@ -182,7 +191,7 @@ class _Index:
         r = p * self.commands
         counts = np.zeros((r * p, k))
         counts[self.pair_cell] = pair_sum
-        pooled = _pooled(counts.reshape(r, p, k), self.nb)
+        pooled = _pooled(counts.reshape(r, p, k), self.nb, self.commands)
         return ((pooled[self.prev, self.cur] + nb_prior * back)
                 / (pooled.sum(axis=1)[self.prev] + nb_prior))
 

@@ -111,8 +111,10 @@ class Discretizer:
         return states // self.commands if self.commands > 1 else states
 
     def neighbours(self, m: int) -> np.ndarray:
-        """(n_rows, m) neighbour rows for the back-off of a context's transition rows."""
-        return row_neighbours(self.sensor.neighbours(m), self.commands)
+        """(n_states, m) nearest sensor prototypes of each, for the back-off of a
+        context's transition rows (with commands the rows that pool are given by
+        :func:`row_neighbours` of these; the models compute it without expanding)."""
+        return self.sensor.neighbours(m)
 
     def update(self, x: np.ndarray, states: np.ndarray) -> dict[int, int]:
         """One block of prototype updates. Returns moved state indices {old: new}: a

@@ -289,8 +289,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _range("pending.labels", _arr(state, "pending.labels", "i", 1, (max(len(ps) - 1, 0),)),
                -1, max(int(next_ids[0]), 1))
         if "pending.neighbours" in state:
-            nb = _arr(state, "pending.neighbours", "i", 2, (r, None))
-            _range("pending.neighbours", nb, 0, r)
+            nb = _arr(state, "pending.neighbours", "i", 2, (n, None))
+            _range("pending.neighbours", nb, 0, n)
 
 
 def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -> int:

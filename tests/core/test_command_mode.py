@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hsmc import LearnerConfig
-from hsmc.core.contexts import estimate_models
+from hsmc.core.contexts import _pooled, estimate_models, neighbour_matrix
 from hsmc.core.discretizer import row_neighbours
 from hsmc.core.learner import Learner
 from hsmc.core.state_check import validate_state
@@ -70,7 +70,7 @@ def test_command_rows_predict_sensor_states():
     seq = seq[np.r_[True, seq[1:] != seq[:-1]]]
     prev, cur = seq[:-1], seq[1:]
     resp = np.ones((len(cur), 1))
-    nb = row_neighbours(np.array([[(i + 1) % n, (i + 2) % n] for i in range(n)]), u)
+    nb = np.array([[(i + 1) % n, (i + 2) % n] for i in range(n)])
     m = estimate_models(prev, cur, resp, resp, n, switch=0.1, weights=np.ones(1),
                         trans_prior=2.0, entry_prior=1.0, neighbours=nb, commands=u)
     assert m.trans.shape == (n * u, n, 1)
@@ -105,3 +105,17 @@ def test_resume_and_snapshot_check_in_command_mode(ring):
     bad["protos.cmd.centers"] = state["protos.cmd.centers"][:1]
     with pytest.raises(ValueError, match="protos.cmd.centers"):
         validate_state(bad, cfg)
+
+
+def test_pooling_per_state_is_the_pooling_over_the_expanded_rows():
+    """The fast pooling (sum per sensor state, one (P, P) product) is exactly the sum over
+    the rows :func:`row_neighbours` names."""
+    n, u, k = 7, 3, 2
+    rng = np.random.default_rng(1)
+    counts = rng.poisson(1.0, (n * u, n, k)).astype(float)
+    nbrs = np.array([rng.choice(np.delete(np.arange(n), i), 3, replace=False)
+                     for i in range(n)])
+    fast = _pooled(counts, neighbour_matrix(nbrs, n), u)
+    rows = neighbour_matrix(row_neighbours(nbrs, u), n * u)
+    slow = np.asarray(rows @ counts.reshape(n * u, -1)).reshape(counts.shape)
+    np.testing.assert_allclose(fast, slow)
