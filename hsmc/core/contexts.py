@@ -111,7 +111,7 @@ def _backoff(entry, commands=1):
     state index, not the reading): the back-off is the entry itself."""
     p, k = entry.shape
     if commands > 1:
-        return np.broadcast_to(entry[None, :, :], (p * commands, p, k)).copy()
+        return np.broadcast_to(entry[None, :, :], (p * commands, p, k))  # read-only view
     back = np.broadcast_to(entry[None, :, :], (p, p, k)).copy()
     idx = np.arange(p)
     back[idx, idx, :] = 0.0

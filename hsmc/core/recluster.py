@@ -17,7 +17,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels, fit_models, smooth
 from .hierarchy import meta_levels
 from .recursion import forward
-from .segments import segment_labels
+from .segments import segment_features, segment_labels
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
 
@@ -179,10 +179,12 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
     with_segments = p.motor == "command"
     picked: dict[int, np.ndarray] = {}
 
+    feats = segment_features(states[:-1], dest, n_states) if with_segments else None
+
     def candidates(k: int) -> list[np.ndarray]:
         out = [node_labels(k)[node]]
-        if with_segments:
-            out.append(segment_labels(states[:-1], dest, n_states, k, seed=p.seed))
+        if feats is not None:
+            out.append(segment_labels(feats, len(dest), k, seed=p.seed))
         return out
 
     def score(k: int) -> np.ndarray:

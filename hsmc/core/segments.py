@@ -18,11 +18,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["segment_features", "segment_labels"]
+__all__ = ["LENGTH", "segment_features", "segment_labels"]
+
+LENGTH = 200  # transitions per stretch: shorter than a stay, long enough to count on
 
 
 def segment_features(prev: np.ndarray, dest: np.ndarray, n_states: int,
-                     length: int) -> sp.csr_matrix:
+                     length: int = LENGTH) -> sp.csr_matrix:
     """(n_segments, n_states + pairs) features of each stretch of ``length`` transitions:
     its sensor-state occupancy and its occupancy of (state row -> sensor state) moves,
     each square-root normalized (Hellinger) and weighted equally. Occupancy tells apart
@@ -42,16 +44,16 @@ def segment_features(prev: np.ndarray, dest: np.ndarray, n_states: int,
     return sp.hstack(parts, format="csr")
 
 
-def segment_labels(prev: np.ndarray, dest: np.ndarray, n_states: int, k: int, *,
-                   length: int = 200, seed: int = 0) -> np.ndarray:
-    """Label (0..k-1) of each transition from the k-means of its stretch's features.
-    Deterministic: k-means++ with a fixed seed, best of a few starts by inertia."""
+def segment_labels(features: sp.csr_matrix, n: int, k: int, *, length: int = LENGTH,
+                   seed: int = 0) -> np.ndarray:
+    """Label (0..k-1) of each of ``n`` transitions from the k-means of its stretch's
+    ``features`` (:func:`segment_features`, computed once for every k tried).
+    Deterministic: k-means++ with a fixed seed, the best of four starts by inertia."""
     from sklearn.cluster import KMeans
 
-    z = segment_features(prev, dest, n_states, length)
-    k = max(1, min(int(k), z.shape[0]))
+    k = max(1, min(int(k), features.shape[0]))
     if k == 1:
-        return np.zeros(len(dest), dtype=np.int64)
-    km = KMeans(n_clusters=k, n_init=4, random_state=seed, algorithm="lloyd").fit(z)
+        return np.zeros(n, dtype=np.int64)
+    km = KMeans(n_clusters=k, n_init=4, random_state=seed, algorithm="lloyd").fit(features)
     _, dense = np.unique(km.labels_, return_inverse=True)
-    return dense[np.arange(len(dest)) // length].astype(np.int64)
+    return dense[np.arange(n) // length].astype(np.int64)

@@ -119,3 +119,16 @@ def test_pooling_per_state_is_the_pooling_over_the_expanded_rows():
     rows = neighbour_matrix(row_neighbours(nbrs, u), n * u)
     slow = np.asarray(rows @ counts.reshape(n * u, -1)).reshape(counts.shape)
     np.testing.assert_allclose(fast, slow)
+
+
+@pytest.mark.parametrize("world, seed, steps, margin", [
+    ("rooms", 0, 16000, 0.9),  # measured 0.98 (3 contexts); position mode finds one context
+    ("arm", 2, 24000, 0.5),  # measured 0.64 (seeds 0-2: 0.61 0.53 0.64); position mode 0.00
+])
+def test_command_worlds_short_run(world, seed, steps, margin):
+    from hsmc.sim import make_world
+
+    c = make_world(world, seed=seed).step(steps)
+    _, ests = run(LearnerConfig(motor="command"), c.motor, c.sensor)
+    top = np.vstack([e.contexts for e in ests])[steps // 2:, -1]
+    assert adjusted_rand(c.config[steps // 2:], top) >= margin
