@@ -22,12 +22,14 @@ class _Steps:
 @dataclass(frozen=True)
 class SampleBatch(_Steps):
     """n sensorimotor samples: seq, t (n,) float64 seconds, motor (n, dm) and sensor
-    (n, ds) float64."""
+    (n, ds) float64; ``motor_kind``: what the publisher declares its motor channel to be
+    ("position" or "command"; "" when it says nothing)."""
 
     seq: np.ndarray
     t: np.ndarray
     motor: np.ndarray
     sensor: np.ndarray
+    motor_kind: str = ""
 
 
 @dataclass(frozen=True)

@@ -60,6 +60,7 @@ MAX_PAYLOAD_BYTES = 16 * 1024 * 1024  # larger messages are rejected as oversize
 MAX_BATCH = 100_000  # samples per message
 MAX_DIM = 1024  # motor / sensor dimension
 SEQ_MAX = json_codec.SEQ_MAX  # seq range: 0..2^53-1
+MOTOR_KINDS = ("", "position", "command")  # "" = the publisher does not say
 MAX_REPLY_BYTES = 4 * 1024 * 1024  # estimates for one message are split into parts this size
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -107,7 +108,7 @@ def _check_rows(arr: np.ndarray, name: str) -> None:
 def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     """Decode and validate a sample message (one sample or a batch)."""
     if _is_json(payload, encoding, "SampleBatch"):
-        seq, t, motor, sensor = json_codec.samples_fields(payload)
+        seq, t, motor, sensor, kind = json_codec.samples_fields(payload)
     else:
         f = decode_fields("SampleBatch", payload)
         seq, t = f["seq"], f["t"]
@@ -122,6 +123,7 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
             raise ValueError(f"field 't': {len(t)} entries for {n} samples")
         motor = f["motor"].reshape(n, int(f["motor_dim"]))
         sensor = f["sensor"].reshape(n, int(f["sensor_dim"]))
+        kind = f["motor_kind"]
     n = len(seq)
     if n == 0:
         raise ValueError("empty batch")
@@ -132,7 +134,10 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     _check_rows(sensor, "sensor")
     if not np.all(np.isfinite(t)):
         raise ValueError("field 't': non-finite value")
-    return SampleBatch(seq=seq, t=t, motor=motor, sensor=sensor)
+    if kind not in MOTOR_KINDS:
+        raise ValueError(f"field 'motor_kind': expected 'position' or 'command', got "
+                         f"{str(kind)[:40]!r}")
+    return SampleBatch(seq=seq, t=t, motor=motor, sensor=sensor, motor_kind=kind)
 
 
 def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> bytes:
@@ -146,6 +151,8 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
             "motor": motor.tolist(),
             "sensor": sensor.tolist(),
         }
+        if batch.motor_kind:
+            obj["motor_kind"] = batch.motor_kind
         return json_codec.dumps(obj, single=len(batch) == 1)
     return encode_fields(
         "SampleBatch",
@@ -156,6 +163,7 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
             "motor": motor,
             "sensor_dim": sensor.shape[1],
             "sensor": sensor,
+            "motor_kind": batch.motor_kind or None,
         },
     )
 

@@ -45,8 +45,8 @@ def loads(payload: bytes) -> dict[str, Any]:
 def dumps(obj: dict[str, list[Any]], single: bool) -> bytes:
     """A compact JSON message of per-sample lists; ``single``: the one-sample form (each
     field its only entry)."""
-    if single:
-        obj = {k: v[0] for k, v in obj.items()}
+    if single:  # per-sample lists become their one entry; message-level scalars stay
+        obj = {k: v[0] if isinstance(v, list) else v for k, v in obj.items()}
     return json.dumps(obj, separators=(",", ":")).encode()
 
 
@@ -131,8 +131,10 @@ def _seq(obj: dict[str, Any]) -> tuple[np.ndarray, bool]:
     return np.asarray([int(v) for v in values], dtype=np.int64), single
 
 
-def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(seq, t, motor, sensor) from a JSON sample message (not yet range-checked)."""
+def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                           Any]:
+    """(seq, t, motor, sensor, motor_kind) from a JSON sample message (not yet
+    range-checked; motor_kind "" when absent)."""
     obj = loads(payload)
     seq, single = _seq(obj)
     t = _column(_get(obj, "t"), "t", np.float64, single)
@@ -144,7 +146,7 @@ def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
             _no_bools(_get(obj, name), name)
     motor = _rows(_get(obj, "motor"), "motor", len(seq), single)
     sensor = _rows(_get(obj, "sensor"), "sensor", len(seq), single)
-    return seq, t, motor, sensor
+    return seq, t, motor, sensor, obj.get("motor_kind", "")
 
 
 def truth_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -32,6 +32,7 @@ FIELDS: dict[str, list[tuple[str, int, int, bool]]] = {
         ("motor", 4, _D.TYPE_DOUBLE, True),  # row-major (n, motor_dim)
         ("sensor_dim", 5, _D.TYPE_UINT32, False),
         ("sensor", 6, _D.TYPE_DOUBLE, True),  # row-major (n, sensor_dim)
+        ("motor_kind", 7, _D.TYPE_STRING, False),  # "position" | "command" | "" (unsaid)
     ],
     "TruthBatch": [
         ("seq", 1, _D.TYPE_SFIXED64, True),

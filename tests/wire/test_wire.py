@@ -188,3 +188,18 @@ def test_malformed_protobuf_and_encodings() -> None:
             wire.decode_samples(junk, wire.SAMPLES_PROTOBUF)
         except ValueError:
             pass
+
+
+@pytest.mark.parametrize("enc", [wire.JSON_ENCODING, wire.SAMPLES_PROTOBUF])
+@pytest.mark.parametrize("n", [1, 4])
+def test_motor_kind_is_declared_round_trips_and_is_checked(enc, n):
+    """A publisher may say what its motor channel is; saying nothing stays ""; anything
+    else is one clear error."""
+    import dataclasses
+
+    b = dataclasses.replace(_batch(n), motor_kind="command")
+    assert wire.decode_samples(wire.encode_samples(b, enc), enc).motor_kind == "command"
+    assert wire.decode_samples(wire.encode_samples(_batch(n), enc), enc).motor_kind == ""
+    bad = dataclasses.replace(_batch(n), motor_kind="torque")
+    with pytest.raises(ValueError, match="motor_kind"):
+        wire.decode_samples(wire.encode_samples(bad, enc), enc)
