@@ -57,10 +57,17 @@ def _columns(start_ids: np.ndarray, posts: list, n_rows: int):
     return all_ids, out
 
 
-def assemble(states, move, posts, bits, vers, ctxs, start, p_dup, n_levels) -> Estimate:
+def assemble(states, move, posts, bits, vers, ctxs, start, p_dup, n_levels,
+             compiled: bool = True) -> Estimate:
     """One block's estimates. ``posts`` are (ids, posteriors) per filtered segment,
     ``bits``/``vers``/``ctxs`` per transition, ``start`` the (posterior, ids, contexts,
-    version) in effect before the block's first transition."""
+    version) in effect before the block's first transition. The common block (one
+    partition throughout, some transitions) is gathered by one compiled pass; the rest,
+    and ``compiled=False``, by numpy. Both only copy values: the same bits."""
+    start_alpha, start_ids = start[0], start[1]
+    if (compiled and _NB_GATHER is not None and len(bits) and len(posts) == 1
+            and posts[0][0] is start_ids and len(start_alpha) == len(start_ids)):
+        return _assemble_compiled(states, move, posts[0][1], bits, vers, ctxs, start, p_dup)
     n = len(states)
     start_alpha, start_ids, start_ctx, start_ver = start
     all_ids, t_post = _columns(start_ids, posts, len(bits))
@@ -83,6 +90,56 @@ def assemble(states, move, posts, bits, vers, ctxs, start, p_dup, n_levels) -> E
     surprise = np.where(move, bits[idx] if len(bits) else 0.0, -np.log2(p_dup))
     return Estimate(states.astype(np.int64), contexts.astype(np.int64), posterior,
                     all_ids.astype(np.int64), surprise, version.astype(np.int64))
+
+
+def _assemble_compiled(states, move, post, bits, vers, ctxs, start, p_dup) -> Estimate:
+    start_alpha, start_ids, start_ctx, start_ver = start
+    order = np.argsort(start_ids)
+    ctx = ctxs[0] if len(ctxs) == 1 else np.vstack(ctxs)
+    posterior, contexts, version, surprise = _NB_GATHER(
+        np.asarray(move, dtype=np.bool_), post, order, np.asarray(ctx, dtype=np.int64),
+        np.asarray(vers, dtype=np.int64), bits, np.asarray(start_alpha, dtype=float)[order],
+        np.asarray(start_ctx, dtype=np.int64), int(start_ver), float(-np.log2(p_dup)))
+    return Estimate(states.astype(np.int64), contexts, posterior,
+                    start_ids[order].astype(np.int64), surprise, version)
+
+
+def _compiled():
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return None
+
+    @njit(cache=True, nogil=True)
+    def gather(move, post, order, ctx, vers, bits, s_post, s_ctx, s_ver, dup):  # pragma: no cover
+        # Each sample takes the estimate of the latest transition at or before it (with
+        # the posterior's columns put in id order); samples before the block's first
+        # transition take the estimate in effect before the block.
+        n, k, m = len(move), len(order), ctx.shape[1]
+        posterior = np.empty((n, k))
+        contexts = np.empty((n, m), dtype=np.int64)
+        version = np.empty(n, dtype=np.int64)
+        surprise = np.empty(n)
+        r = -1
+        for i in range(n):
+            if move[i]:
+                r += 1
+            if r < 0:
+                posterior[i] = s_post
+                contexts[i] = s_ctx
+                version[i] = s_ver
+            else:
+                for j in range(k):
+                    posterior[i, j] = post[r, order[j]]
+                contexts[i] = ctx[r]
+                version[i] = vers[r]
+            surprise[i] = bits[r] if move[i] else dup
+        return posterior, contexts, version, surprise
+
+    return gather
+
+
+_NB_GATHER = _compiled()
 
 
 def concat(parts: list[Estimate]) -> Estimate:

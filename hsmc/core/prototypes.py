@@ -24,9 +24,16 @@ __all__ = ["Prototypes", "nearest"]
 
 def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) -> np.ndarray:
     """Index of the nearest center for each row of x (squared Euclidean; |x|^2 is the
-    same for every center, so only |c|^2 - 2 x.c is compared). ``sq``: cached |c|^2."""
+    same for every center, so only |c|^2 - 2 x.c is compared). ``sq``: cached |c|^2.
+
+    The product is taken with the doubled centers and the difference formed in place: one
+    pass and one (n, P) temporary fewer than ``sq - 2.0 * (x @ centers.T)``, and the same
+    bits, because doubling is exact in floating point (every product and partial sum of
+    the matrix product is exactly twice the undoubled one)."""
     sq = (centers * centers).sum(1) if sq is None else sq
-    return np.argmin(sq[None, :] - 2.0 * (x @ centers.T), axis=1)
+    d = x @ (centers + centers).T
+    np.subtract(sq, d, out=d)
+    return np.argmin(d, axis=1)
 
 
 class Prototypes:

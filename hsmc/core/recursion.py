@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["forward", "backward"]
+__all__ = ["forward", "backward", "filter_chain", "COMPILED"]
 
 _LOOP_MAX = 48  # below this many steps the plain loop is faster
 
@@ -83,35 +83,66 @@ def _compiled():
     try:
         from numba import njit
     except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None
+        return None, None
+
+    # nogil: the re-clustering job runs these in a thread next to the receive path, which
+    # must not wait for the GIL while a long recursion runs. cache: no compile at start-up.
+    @njit(cache=True, nogil=True, inline="always")
+    def settle(y, x, out, logz, t):  # pragma: no cover - compiled
+        """Normalize step t's y into x and the outputs; False on underflow."""
+        s = 0.0
+        for j in range(len(y)):
+            s += y[j]
+        if not s > 0.0:
+            return False
+        for j in range(len(y)):
+            x[j] = y[j] / s
+            out[t, j] = x[j]
+        logz[t] = np.log(s)
+        return True
 
     @njit(cache=True, nogil=True)
     def loop(a, c, d, x0):  # pragma: no cover - compiled
         n, k = a.shape
-        out = np.empty((n, k))
-        logz = np.empty(n)
-        x = x0.copy()
-        y = np.empty(k)
+        out, logz, x, y = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k)
         for t in range(n):
             dx = 0.0
             for j in range(k):
                 dx += d[t, j] * x[j]
-            s = 0.0
             for j in range(k):
                 y[j] = a[t, j] * x[j] + c[t, j] * dx
-                s += y[j]
-            if not s > 0.0:
+            if not settle(y, x, out, logz, t):
                 return out, logz, t
-            for j in range(k):
-                x[j] = y[j] / s
-                out[t, j] = x[j]
-            logz[t] = np.log(s)
         return out, logz, -1
 
-    return loop
+    @njit(cache=True, nogil=True)
+    def chain(trans, entry, weights, switch, prev, cur, x0):  # pragma: no cover - compiled
+        # ``loop`` on the factors of ContextModels.factors, gathered as it goes: the same
+        # floating-point operations in the same order (1.0 * x is exact), so the same bits,
+        # without building the (T, k) factor arrays first.
+        n, k = len(prev), trans.shape[2]
+        out, logz, x, y = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k)
+        keep = 1.0 - switch
+        for t in range(n):
+            p, q = prev[t], cur[t]
+            dx = 0.0
+            for j in range(k):
+                dx += 1.0 * x[j]
+            for j in range(k):
+                y[j] = (keep * trans[p, q, j]) * x[j] + ((switch * weights[j]) * entry[q, j]) * dx
+            if not settle(y, x, out, logz, t):
+                return out, logz, t
+        return out, logz, -1
+
+    return loop, chain
 
 
-_NB_LOOP = _compiled()
+_NB_LOOP, _NB_CHAIN = _compiled()
+COMPILED = _NB_LOOP is not None  # numba kernels in use (False: the numpy fallbacks)
+
+
+def _underflow() -> FloatingPointError:
+    return FloatingPointError("recursion underflow: every context has zero likelihood")
 
 
 def _run(a, c, d, x0):
@@ -121,7 +152,7 @@ def _run(a, c, d, x0):
             np.ascontiguousarray(x0, dtype=float),
         )
         if bad >= 0:
-            raise FloatingPointError("recursion underflow: every context has zero likelihood")
+            raise _underflow()
         return out, logz
     if len(a) <= _LOOP_MAX:
         return _loop(a, c, d, x0)
@@ -158,3 +189,26 @@ def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
         return start[None, :]
     rev, _ = _run(a, c, d, start)
     return np.vstack([rev[::-1], start[None, :]])
+
+
+def filter_chain(trans, entry, weights, switch: float, prev: np.ndarray, cur: np.ndarray,
+                 alpha0: np.ndarray, compiled: bool = True):
+    """:func:`forward` over the switching model's factors of the transitions prev -> cur
+    (``stay = (1 - switch) trans[prev, cur]``, ``sw = switch weights entry[cur]``, as in
+    ``ContextModels.factors``), in one compiled pass: the learner's per-sample filter.
+    Bit-identical to ``forward(*models.factors(prev, cur), alpha0)`` on the compiled path;
+    ``compiled=False`` (or no numba) runs exactly that."""
+    if compiled and _NB_CHAIN is not None:
+        out, logz, bad = _NB_CHAIN(trans, entry, weights, float(switch),
+                                   np.asarray(prev, dtype=np.int64),
+                                   np.asarray(cur, dtype=np.int64),
+                                   np.ascontiguousarray(alpha0, dtype=float))
+        if bad >= 0:
+            raise _underflow()
+        return out, logz
+    stay = (1.0 - switch) * trans[prev, cur]
+    sw = switch * weights * entry[cur]
+    if not compiled:
+        return (_loop if len(stay) <= _LOOP_MAX else _blocked)(
+            stay, sw, np.ones_like(stay), np.asarray(alpha0, dtype=float))
+    return forward(stay, sw, alpha0)

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .contexts import ContextModels
-from .recursion import forward
+from .recursion import filter_chain
 
 __all__ = ["track", "remap_posterior", "IdTable", "match_ids", "local_index"]
 
@@ -32,11 +32,14 @@ def local_index(ids: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return np.where(ids[found] == labels, found, -1).astype(np.int64)
 
 
-def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.ndarray):
+def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.ndarray,
+          compiled: bool = True):
     """Filter the transitions prev -> cur. Returns posteriors (T, k), log2 predictive
-    probabilities (T,) and the final posterior."""
-    stay, sw = models.factors(prev, cur)
-    post, logz = forward(stay, sw, alpha)
+    probabilities (T,) and the final posterior. The factors are gathered inside the
+    compiled recursion (:func:`~hsmc.core.recursion.filter_chain`), bit-identical to
+    filtering ``models.factors(prev, cur)``; ``compiled=False`` is the numpy reference."""
+    post, logz = filter_chain(models.trans, models.entry, models.weights, models.switch,
+                              prev, cur, alpha, compiled)
     last = post[-1] if len(post) else alpha
     return post, logz / np.log(2.0), last
 

@@ -68,3 +68,17 @@ def test_state_dict_round_trip_classifies_the_same():
     q.load_state(p.state_dict())
     np.testing.assert_array_equal(p.classify(x), q.classify(x))
     np.testing.assert_array_equal(p.centers, q.centers)
+
+
+def test_nearest_gives_the_bits_of_the_undoubled_formula():
+    """nearest() multiplies by the doubled centers; doubling is exact, so the compared
+    values (and so every tie) are those of |c|^2 - 2 x.c."""
+    rng = np.random.default_rng(2)
+    for d in (1, 2, 5):
+        x = rng.normal(size=(300, d)) * 7
+        c = np.vstack([rng.normal(size=(40, d)), np.zeros((2, d))])  # with an exact tie
+        c[-1] = c[3]
+        sq = (c * c).sum(1)
+        ref = np.argmin(sq[None, :] - 2.0 * (x @ c.T), axis=1)
+        np.testing.assert_array_equal(nearest(x, c, sq), ref)
+        assert not (nearest(x, c, sq) == len(c) - 1).any()  # a tie goes to the first

@@ -49,3 +49,41 @@ def test_numpy_fallbacks_match_the_compiled_path(n):
         post, logz = impl(a, b, d, x0)
         np.testing.assert_allclose(post, ref, rtol=1e-10, atol=1e-13)
         np.testing.assert_allclose(logz, ref_z, rtol=1e-10, atol=1e-12)
+
+
+def _switching_model(rng, p=12, k=4):
+    trans = rng.random((p, p, k)) + 1e-3
+    trans /= trans.sum(1, keepdims=True)
+    entry = rng.random((p, k))
+    entry /= entry.sum(0, keepdims=True)
+    weights = rng.random(k)
+    return trans, entry, weights / weights.sum(), 0.07
+
+
+@pytest.mark.parametrize("n", [0, 1, 37, 3000])
+def test_the_fused_filter_is_bit_identical_to_filtering_the_factors(n):
+    """The learner's per-sample filter gathers the factors inside the compiled loop; it
+    must give exactly the bits of forward() on ContextModels.factors (estimates are
+    compared bit for bit across live, replayed and resumed runs)."""
+    rng = np.random.default_rng(n)
+    trans, entry, w, s = _switching_model(rng)
+    prev, cur = rng.integers(0, 12, n), rng.integers(0, 12, n)
+    x0 = np.full(4, 0.25)
+    post, logz = recursion.filter_chain(trans, entry, w, s, prev, cur, x0)
+    ref, ref_z = forward((1.0 - s) * trans[prev, cur], s * w * entry[cur], x0)
+    if recursion.COMPILED:
+        np.testing.assert_array_equal(post, ref)
+        np.testing.assert_array_equal(logz, ref_z)
+    again = recursion.filter_chain(trans, entry, w, s, prev, cur, x0)  # deterministic
+    np.testing.assert_array_equal(again[0], post)
+    np.testing.assert_array_equal(again[1], logz)
+    slow, slow_z = recursion.filter_chain(trans, entry, w, s, prev, cur, x0, compiled=False)
+    np.testing.assert_allclose(slow, post, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(slow_z, logz, rtol=1e-10, atol=1e-12)
+
+
+def test_the_fused_filter_raises_on_zero_likelihood():
+    trans, entry = np.zeros((2, 2, 2)), np.zeros((2, 2))
+    with pytest.raises(FloatingPointError):
+        recursion.filter_chain(trans, entry, np.array([0.5, 0.5]), 0.1, np.array([0]),
+                               np.array([1]), np.array([0.5, 0.5]))

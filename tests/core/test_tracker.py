@@ -75,3 +75,19 @@ def test_first_partition_gets_fresh_ids(k_new):
                                              k_new)
     assert tab.ids.tolist() == list(range(k_new)) and added == list(range(k_new))
     assert retired == [] and overlap.shape == (0, k_new)
+
+
+def test_track_compiled_and_numpy_reference_agree():
+    rng = np.random.default_rng(3)
+    trans = rng.random((20, 20, 3)) + 1e-3
+    trans /= trans.sum(1, keepdims=True)
+    entry = rng.random((20, 3))
+    entry /= entry.sum(0, keepdims=True)
+    m = ContextModels(trans, entry, np.array([0.2, 0.3, 0.5]), switch=0.05)
+    prev, cur = rng.integers(0, 20, 500), rng.integers(0, 20, 500)
+    a = track(m, np.full(3, 1 / 3), prev, cur)
+    b = track(m, np.full(3, 1 / 3), prev, cur, compiled=False)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-12)
+    for x, y in zip(a, track(m, np.full(3, 1 / 3), prev, cur), strict=True):
+        np.testing.assert_array_equal(x, y)
