@@ -27,7 +27,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 bench: $(STAMP)
-	$(PY) -m benchmarks.library
+	$(PY) -m benchmarks.library --long
 	$(PY) -m benchmarks.service
 	$(PY) -m benchmarks.rerun_overhead
 

@@ -1,17 +1,23 @@
 """The library's speed, as figures and ratios measured in one run:
-``python -m benchmarks.library`` (``make bench``).
+``python -m benchmarks.library`` (``make bench`` adds ``--long``).
 
-- ingestion between re-clusterings (default config, 2-D samples, batches of 100);
-- amortized over a whole run including all its re-clusterings;
-- one full re-clustering job on the default window;
+- ingestion between re-clusterings (default config, translate5, batches of 100);
+- amortized over a whole 60 000-step run of translate-rotate-3x2 including all its
+  re-clusterings (inline);
+- one full re-clustering job on the default (30 000-transition) window, cold and warm;
 - spectral partition of a planted 4 096-node graph vs default scikit-learn
-  ``SpectralClustering(affinity="precomputed")`` on the same graph, with ARI.
+  ``SpectralClustering(affinity="precomputed")`` on the same graph, with ARI;
+- ``--long`` (about 1-2 minutes more): amortized over 1 000 000 samples and the resident set
+  size from 200 000 to 2 000 000 samples, in a fresh process (``benchmarks.memory``).
+
+Every run ends with the rows of issue 10's table and their targets.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
 
@@ -46,25 +52,41 @@ def _feed(learner: Learner, chunk, start: int, stop: int, batch: int) -> float:
     return time.perf_counter() - t0
 
 
-def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dict:
+def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
+              scenario: str = "translate-rotate-3x2") -> dict:
     from threadpoolctl import threadpool_limits
 
     out: dict = {}
-    chunk = WallWorld(preset("translate5"), seed=0).step(steps)
+    chunk = WallWorld(preset(scenario), seed=0).step(steps)
 
     def say(what: str) -> None:  # progress on stderr: the whole benchmark takes minutes
         print(f"benchmarks.library: {what}", file=sys.stderr, flush=True)
 
     with threadpool_limits(1):
         # amortized: a whole run with its re-clusterings
-        say(f"amortized run ({steps} steps)")
-        lr = Learner()
-        dt = _feed(lr, chunk, 0, steps, batch)
+        say(f"amortized run ({steps} steps of {scenario})")
+        full = Learner()
+        dt = _feed(full, chunk, 0, steps, batch)
         out["amortized_samples_per_s"] = steps / dt
-        out["reclusterings"] = lr.version
+        out["reclusterings"] = full.version
+        # one full re-clustering job on that run's window, as _trigger submits it: cold
+        # (no partition yet) and warm (the partition in effect as the previous one)
+        states = full.state_dict()["window.states"]  # the window, oldest first
+        say("one re-clustering job, cold and warm")
+        cfg = full.config
+        nbrs = full.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
+        prev = full.partition.models
+        t0 = time.perf_counter()
+        recluster(states, cfg.n_prototypes, cfg, None, None, nbrs)
+        out["recluster_job_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs)
+        out["recluster_job_warm_s"] = time.perf_counter() - t0
+        out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
         rates = []
+        chunk = WallWorld(preset("translate5"), seed=0).step(steps)
         say("ingestion between re-clusterings (3 passes)")
         for _ in range(3):
             lr = Learner(LearnerConfig(recluster_every=10**9))
@@ -72,17 +94,6 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
             rates.append((steps - 20000) / _feed(lr, chunk, 20000, steps, batch))
         out["ingest_samples_per_s"] = max(rates)
         out["ingest_samples_per_s_median"] = float(np.median(rates))
-        # one full re-clustering job of the default window
-        states = lr.state_dict()["window.states"]  # the window, oldest first
-        say("one re-clustering job, cold and warm")
-        nbrs = lr.protos.neighbours(lr.config.neighbours) if lr.config.neighbours else None
-        t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config, None, None, nbrs)
-        out["recluster_job_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        recluster(states, lr.config.n_prototypes, lr.config, 5, None, nbrs)
-        out["recluster_job_warm_s"] = time.perf_counter() - t0
-        out["recluster_window_transitions"] = int(len(states) - 1)
         # spectral step on a planted 4 096-node graph, k = 16
         say("spectral partition of a planted 4 096-node graph")
         g, truth = _planted(16, 256, 0.8, 10, 0)
@@ -103,20 +114,72 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True) -> dic
     return out
 
 
+def run_long() -> dict:
+    """Amortized over 1 000 000 samples and RSS 200 000 -> 2 000 000, in a fresh process."""
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-m", "benchmarks.memory"], capture_output=True,
+                         text=True, check=True)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    pts = {c["samples"]: c["rss_mib"] for c in r["checkpoints"]}
+    return {"amortized_1m_samples_per_s": r["amortized_samples_per_s"],
+            "rss_200k_mib": pts.get(200_000), "rss_2m_mib": pts.get(2_000_000),
+            "rss_growth": r["growth"], "rss_max_over_first": r["max_over_first"],
+            "long_runtime_s": round(time.perf_counter() - t0, 1)}
+
+
+ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
+    ("one re-clustering job, 30 000-transition window, warm", "recluster_job_warm_s", "s",
+     lambda v: v <= 0.03, "<= 0.03 s"),
+    ("same, cold", "recluster_job_s", "s", lambda v: v <= 0.1, "<= 0.1 s"),
+    ("learn_many amortized, 60 000 steps of 3x2, batches of 100", "amortized_samples_per_s",
+     "/s", lambda v: v >= 200_000, ">= 200 000 /s"),
+    ("learn_many amortized over 1 000 000 samples (translate5-return)",
+     "amortized_1m_samples_per_s", "/s", lambda v: v >= 300_000, ">= 300 000 /s"),
+    ("between re-clusterings (translate5, best of 3)", "ingest_samples_per_s", "/s",
+     lambda v: v >= 800_000, ">= 800 000 /s"),
+    ("RSS from 200 000 to 2 000 000 samples (growth)", "rss_growth", "",
+     lambda v: abs(v) <= 0.10, "flat within 10 %"),
+]
+
+
+def table(res: dict) -> str:
+    """The issue's rows with their targets (service rows: ``benchmarks.service``)."""
+    lines = [f"{'what':66s} {'measured':>14s}  target"]
+    for what, key, unit, ok, target in ROWS:
+        v = res.get(key)
+        if v is None:
+            lines.append(f"{what:66s} {'(--long)':>14s}  {target}")
+            continue
+        shown = f"{v:,.0f} {unit}" if unit == "/s" else (f"{v:.3f} {unit}" if unit else
+                                                          f"{v:+.1%}")
+        lines.append(f"{what:66s} {shown:>14s}  {target}  {'met' if ok(v) else 'MISSED'}")
+    if res.get("rss_200k_mib") is not None:
+        lines.append(f"{'  RSS at 200 000 / 2 000 000 samples':66s} "
+                     f"{res['rss_200k_mib']:.0f} / {res['rss_2m_mib']:.0f} MiB")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.library", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=60000)
     p.add_argument("--batch", type=int, default=100)
     p.add_argument("--no-sklearn", action="store_true", help="skip the sklearn baseline")
+    p.add_argument("--scenario", default="translate-rotate-3x2",
+                   help="world of the amortized run and the re-clustering job")
+    p.add_argument("--long", action="store_true",
+                   help="also 1 000 000 samples amortized and RSS to 2 000 000 (1-2 min)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    res = run_bench(args.steps, args.batch, not args.no_sklearn)
+    res = run_bench(args.steps, args.batch, not args.no_sklearn, args.scenario)
+    if args.long:
+        res.update(run_long())
     if args.json:
         print(json.dumps(res))
     else:
         for k, v in res.items():
             print(f"{k:32s} {v:,.4g}" if isinstance(v, float) else f"{k:32s} {v}")
+        print(table(res))
     return 0
 
 

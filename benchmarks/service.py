@@ -6,6 +6,8 @@
    measured in this one run so machine load affects both alike.
 2. Latency: single samples published at 1 kHz from this process, sample -> estimate latency
    (p50, p99, max) over a window that contains re-clusterings.
+3. Fleet: 100 agents at 100 Hz each in one learner process, p99 latency and RSS per agent
+   (:mod:`benchmarks.fleet`; ``--fleet-agents 0`` skips it).
 
 Run on an otherwise idle machine; the numbers are reported, not asserted.
 """
@@ -85,24 +87,9 @@ def _warm_up(session: Any, ep: str, scenario: str) -> None:
     its estimates: imports, BLAS start-up and the first re-clustering happen here."""
     got = []
     with session.declare_subscriber("hsmc/warm/estimates", lambda s: got.append(1)):
-        sim = _hsmc(
-            "sim",
-            "-e",
-            ep,
-            "--no-multicast-scouting",
-            "--agent",
-            "warm",
-            "--scenario",
-            scenario,
-            "--steps",
-            str(WARM),
-            "--batch",
-            "100",
-            "--max-rate",
-            "--no-truth",
-            "--seed",
-            "99",
-        )
+        sim = _hsmc("sim", "-e", ep, "--no-multicast-scouting", "--agent", "warm",
+                    "--scenario", scenario, "--steps", str(WARM), "--batch", "100",
+                    "--max-rate", "--no-truth", "--seed", "99")
         deadline = time.monotonic() + 120
         while len(got) < WARM // 100 and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -137,24 +124,9 @@ def end_to_end_rate(
             with s.declare_subscriber("hsmc/bench/estimates", on_est):
                 _wait_learner(s)
                 _warm_up(s, ep, scenario)
-                sim = _hsmc(
-                    "sim",
-                    "-e",
-                    ep,
-                    *flags,
-                    "--agent",
-                    "bench",
-                    "--scenario",
-                    scenario,
-                    "--seed",
-                    str(seed),
-                    "--steps",
-                    str(steps),
-                    "--batch",
-                    str(batch),
-                    "--max-rate",
-                    "--no-truth",
-                )
+                sim = _hsmc("sim", "-e", ep, *flags, "--agent", "bench", "--scenario", scenario,
+                            "--seed", str(seed), "--steps", str(steps), "--batch", str(batch),
+                            "--max-rate", "--no-truth")
                 done.wait(timeout=600)
     finally:
         for p in (sim, learner):
@@ -185,15 +157,8 @@ def latency(
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
     ep = loopback.endpoint(loopback.free_port())
-    learner = _hsmc(
-        "learn",
-        "-l",
-        ep,
-        "--no-multicast-scouting",
-        "--max-samples",
-        str(steps + WARM),
-        *_set_flags(sets),
-    )
+    learner = _hsmc("learn", "-l", ep, "--no-multicast-scouting", "--max-samples",
+                    str(steps + WARM), *_set_flags(sets))
     sent = np.full(steps, np.nan)
     recv: list[tuple[float, bytes, str]] = []
     events: list[bytes] = []
@@ -281,6 +246,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     p.add_argument("--repeats", type=int, default=2, help="throughput runs (best is kept)")
+    p.add_argument("--fleet-agents", type=int, default=100, help="0: no fleet row")
+    p.add_argument("--fleet-rate", type=float, default=100.0, help="Hz per agent")
+    p.add_argument("--fleet-seconds", type=float, default=30.0)
     a = p.parse_args(argv)
     RECLUSTER_MODE[0] = a.recluster
     if a.sets:
@@ -304,8 +272,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"  after sample 2000 p50 {lat['p50_after_ms']:.2f} ms  p99 {lat['p99_after_ms']:.2f}"
-        f" ms  max {lat['max_after_ms']:.1f} ms"
+        f" ms  max {lat['max_after_ms']:.1f} ms   (target p99 <= 5 ms)"
     )
+    print(f"  targets: end to end >= 200 000 samples/s and >= 0.8 x in-process: "
+          f"{'met' if e2e >= 200_000 and e2e >= 0.8 * inproc else 'MISSED'}; "
+          f"p99 <= 5 ms: {'met' if lat['p99_after_ms'] <= 5.0 else 'MISSED'}")
+    if a.fleet_agents > 0:
+        from .fleet import describe, fleet
+
+        r = fleet(a.fleet_agents, a.fleet_rate, a.fleet_seconds, a.scenario, a.sets,
+                  RECLUSTER_MODE[0])
+        print(describe(r))
     return 0
 
 
