@@ -1,0 +1,36 @@
+"""The learner's compiled bookkeeping kernels give exactly the numpy reference's values."""
+
+import numpy as np
+import pytest
+
+from hsmc.core import kernels
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_shift_counts_is_add_at(seed):
+    rng = np.random.default_rng(seed)
+    base = rng.integers(0, 50, (9, 9)).astype(float)
+    drop, chain = rng.integers(0, 9, int(rng.integers(0, 30))), rng.integers(0, 9, 40)
+    a, b = base.copy(), base.copy()
+    kernels.shift_counts(a, drop, chain)
+    kernels.shift_counts(b, drop, chain, compiled=False)
+    np.testing.assert_array_equal(a, b)
+    ref = base.copy()
+    np.add.at(ref, (chain[:-1], chain[1:]), 1.0)
+    if len(drop) > 1:
+        np.add.at(ref, (drop[:-1], drop[1:]), -1.0)
+    np.testing.assert_array_equal(a, ref)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_cusum_matches_numpy_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    lp = -rng.gamma(2.0, 2.5, int(rng.integers(1, 400)))
+    start = float(rng.uniform(0, 5)) if seed % 2 else 0.0
+    threshold = [1e9, 30.0, 0.5, 200.0][seed % 4]
+    level, hit = kernels.cusum(start, lp, 4.0, 0.5, threshold)
+    ref_level, ref_hit = kernels.cusum(start, lp, 4.0, 0.5, threshold, compiled=False)
+    assert hit == ref_hit
+    if hit < 0:  # the level carried to the next block must keep its bits
+        assert level == ref_level
+    assert kernels.cusum(start, lp, 4.0, 0.5, threshold) == (level, hit)  # deterministic
