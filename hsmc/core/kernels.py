@@ -9,14 +9,18 @@ they replace, so the learner's state and estimates keep their bits:
 
 - :func:`shift_counts`: the counts are integers held in floats (exact below 2^53), so
   adding and removing one in any order gives the same matrix as ``np.add.at``;
-- :func:`cusum`: ``np.cumsum`` and ``np.minimum.accumulate`` are sequential, as is the loop.
+- :func:`cusum`: ``np.cumsum`` and ``np.minimum.accumulate`` are sequential, as is the loop;
+- :func:`block_update`: the prototypes' mini-batch step (``np.bincount`` sums in sample
+  order, the rest is elementwise) and a screen for novel samples whose "none" is certain
+  (a margin of 1e-9 covers any summation order of the squared distances); when it is not
+  certain the caller runs the exact numpy test.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["shift_counts", "cusum", "COMPILED"]
+__all__ = ["shift_counts", "cusum", "block_update", "COMPILED"]
 
 
 def _shift_counts_np(counts: np.ndarray, drop: np.ndarray, chain: np.ndarray) -> None:
@@ -38,7 +42,7 @@ def _compiled():
     try:
         from numba import njit
     except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None, None
+        return None, None, None
 
     @njit(cache=True, nogil=True)
     def shift(counts, drop, chain):  # pragma: no cover - compiled
@@ -63,10 +67,41 @@ def _compiled():
                 return level, t
         return level, -1
 
-    return shift, walk
+    @njit(cache=True, nogil=True)
+    def update(x, states, centers, counts, usage, cap, decay, mean, scale, scaled,
+               limit2):  # pragma: no cover - compiled
+        n, d = x.shape
+        p = centers.shape[0]
+        m = np.zeros(p)
+        sums = np.zeros((p, d))
+        for i in range(n):
+            s = states[i]
+            m[s] += 1.0
+            for j in range(d):
+                sums[s, j] += x[i, j]
+        for s in range(p):
+            c = counts[s] + m[s]
+            counts[s] = c if (c <= cap or c != c) else cap  # np.minimum(c, cap)
+            if m[s] > 0:
+                for j in range(d):
+                    centers[s, j] += (sums[s, j] - m[s] * centers[s, j]) / counts[s]
+            usage[s] = usage[s] * decay + m[s]
+        if not limit2 > 0.0:
+            return m, True
+        bound = limit2 * (1.0 - 1e-9)
+        for i in range(n):
+            acc = 0.0
+            for j in range(d):
+                v = (x[i, j] - mean[j]) / scale[j] - scaled[states[i], j]
+                acc += v * v
+            if not acc < bound:
+                return m, False
+        return m, True
+
+    return shift, walk, update
 
 
-_NB_SHIFT, _NB_WALK = _compiled()
+_NB_SHIFT, _NB_WALK, _NB_UPDATE = _compiled()
 COMPILED = _NB_SHIFT is not None
 
 
@@ -90,3 +125,32 @@ def cusum(start: float, lp: np.ndarray, expect: float, slack: float, threshold: 
                               float(slack), float(threshold))
         return float(level), int(hit)
     return _cusum_np(start, lp, expect, slack, threshold)
+
+
+def _block_update_np(x, states, centers, counts, usage, cap, decay, mean, scale, scaled,
+                     limit2):
+    """The numpy reference of :func:`block_update` (``Prototypes.update``'s own code)."""
+    n_p = len(centers)
+    m = np.bincount(states, minlength=n_p).astype(float)
+    sums = np.stack([np.bincount(states, x[:, j], minlength=n_p) for j in range(x.shape[1])],
+                    axis=1)
+    counts[:] = np.minimum(counts + m, cap)
+    won = m > 0
+    centers[won] += (sums[won] - m[won, None] * centers[won]) / counts[won, None]
+    usage[:] = usage * decay + m
+    return m, not limit2 > 0.0  # no screen: the caller's exact test decides
+
+
+def block_update(x, states, centers, counts, usage, cap: float, decay: float, mean, scale,
+                 scaled, limit2: float, compiled: bool = True) -> tuple[np.ndarray, bool]:
+    """One block of mini-batch k-means, in place on ``centers``, ``counts`` (capped at
+    ``cap``) and ``usage`` (decayed by ``decay``): returns the block's win counts and
+    whether it is certain that no sample is farther than ``sqrt(limit2)`` from its
+    prototype in scaled coordinates (``mean``, ``scale``, ``scaled``: before the block);
+    ``limit2 <= 0`` skips the screen."""
+    fast = compiled and _NB_UPDATE is not None and all(
+        a.flags.c_contiguous for a in (x, centers, counts, usage, scaled))
+    fn = _NB_UPDATE if fast else _block_update_np
+    m, sure = fn(x, np.asarray(states, dtype=np.int64), centers, counts, usage, float(cap),
+                 float(decay), mean, scale, scaled, float(limit2))
+    return m, bool(sure)

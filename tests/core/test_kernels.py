@@ -34,3 +34,38 @@ def test_cusum_matches_numpy_bit_for_bit(seed):
     if hit < 0:  # the level carried to the next block must keep its bits
         assert level == ref_level
     assert kernels.cusum(start, lp, 4.0, 0.5, threshold) == (level, hit)  # deterministic
+
+
+def _protos(rng, n=200, p=30, d=3):
+    x = rng.normal(size=(n, d)) * 3.0
+    centers = rng.normal(size=(p, d)) * 3.0
+    states = rng.integers(0, p, n)
+    mean, scale = x.mean(0), x.std(0)
+    return x, states, centers, rng.random(p) * 50 + 1, rng.random(p) * 20, mean, scale
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_block_update_is_the_numpy_step_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    x, states, centers, counts, usage, mean, scale = _protos(rng)
+    scaled = (centers - mean) / scale
+    outs = []
+    for compiled in (True, False):
+        c, n, u = centers.copy(), counts.copy(), usage.copy()
+        m, _ = kernels.block_update(x, states, c, n, u, 40.0, 0.99, mean, scale, scaled,
+                                    0.0, compiled=compiled)
+        outs.append((m, c, n, u))
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_block_update_screen_is_certain_only_when_no_sample_is_novel():
+    rng = np.random.default_rng(9)
+    x, states, centers, counts, usage, mean, scale = _protos(rng)
+    scaled = (centers - mean) / scale
+    dist = np.sqrt((((x - mean) / scale - scaled[states]) ** 2).sum(1))
+    for limit, novel in ((dist.max() * 1.01, False), (dist.max() * 0.99, True)):
+        _, calm = kernels.block_update(x, states, centers.copy(), counts.copy(),
+                                       usage.copy(), 40.0, 0.99, mean, scale, scaled,
+                                       limit * limit)
+        assert calm is (not novel) or not kernels.COMPILED
