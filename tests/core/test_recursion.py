@@ -87,3 +87,12 @@ def test_the_fused_filter_raises_on_zero_likelihood():
     with pytest.raises(FloatingPointError):
         recursion.filter_chain(trans, entry, np.array([0.5, 0.5]), 0.1, np.array([0]),
                                np.array([1]), np.array([0.5, 0.5]))
+
+
+def test_the_compiled_recursions_release_the_gil():
+    """The re-clustering job runs forward/backward in a thread beside the service's receive
+    path: the kernels are compiled with nogil so that path is not held up meanwhile."""
+    if not recursion.COMPILED:
+        pytest.skip("numba not installed: numpy fallback")
+    for kernel in (recursion._NB_LOOP, recursion._NB_CHAIN):
+        assert kernel.targetoptions.get("nogil") is True
