@@ -37,9 +37,11 @@ def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.nd
     """Filter the transitions prev -> cur. Returns posteriors (T, k), log2 predictive
     probabilities (T,) and the final posterior. The factors are gathered inside the
     compiled recursion (:func:`~hsmc.core.recursion.filter_chain`), bit-identical to
-    filtering ``models.factors(prev, cur)``; ``compiled=False`` is the numpy reference."""
+    filtering ``models.factors(prev, cur)``; ``compiled=False`` is the numpy reference.
+    With commands a row ``cur`` lands in state ``cur // commands``, as in ``factors``."""
+    dest = cur // models.commands if models.commands > 1 else cur
     post, logz = filter_chain(models.trans, models.entry, models.weights, models.switch,
-                              prev, cur, alpha, compiled)
+                              prev, dest, alpha, compiled)
     last = post[-1] if len(post) else alpha
     return post, logz / np.log(2.0), last
 

@@ -91,3 +91,20 @@ def test_track_compiled_and_numpy_reference_agree():
         np.testing.assert_allclose(x, y, rtol=1e-10, atol=1e-12)
     for x, y in zip(a, track(m, np.full(3, 1 / 3), prev, cur), strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_track_with_commands_filters_the_factors_of_the_destination_states():
+    rng = np.random.default_rng(4)
+    p, u, k = 6, 3, 2
+    trans = rng.random((p * u, p, k)) + 1e-3
+    trans /= trans.sum(1, keepdims=True)
+    entry = rng.random((p, k))
+    entry /= entry.sum(0, keepdims=True)
+    m = ContextModels(trans, entry, np.array([0.4, 0.6]), switch=0.05, commands=u)
+    prev, cur = rng.integers(0, p * u, 300), rng.integers(0, p * u, 300)
+    from hsmc.core.recursion import forward
+
+    ref_post, ref_z = forward(*m.factors(prev, cur), np.full(k, 0.5))
+    post, lp, _ = track(m, np.full(k, 0.5), prev, cur)
+    np.testing.assert_allclose(post, ref_post, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(lp, ref_z / np.log(2.0), rtol=1e-12)
