@@ -23,11 +23,11 @@ import numpy as np
 __all__ = ["shift_counts", "cusum", "block_update", "COMPILED"]
 
 
-def _shift_counts_np(counts: np.ndarray, drop: np.ndarray, chain: np.ndarray) -> None:
-    if len(drop) > 1:
-        np.add.at(counts, (drop[:-1], drop[1:]), -1.0)
-    if len(chain) > 1:
-        np.add.at(counts, (chain[:-1], chain[1:]), 1.0)
+def _shift_counts_np(counts, rows_out, cols_out, rows_in, cols_in) -> None:
+    if len(rows_out):
+        np.add.at(counts, (rows_out, cols_out), -1.0)
+    if len(rows_in):
+        np.add.at(counts, (rows_in, cols_in), 1.0)
 
 
 def _cusum_np(start: float, lp: np.ndarray, expect: float, slack: float,
@@ -45,11 +45,11 @@ def _compiled():
         return None, None, None
 
     @njit(cache=True, nogil=True)
-    def shift(counts, drop, chain):  # pragma: no cover - compiled
-        for t in range(len(drop) - 1):
-            counts[drop[t], drop[t + 1]] -= 1.0
-        for t in range(len(chain) - 1):
-            counts[chain[t], chain[t + 1]] += 1.0
+    def shift(counts, rows_out, cols_out, rows_in, cols_in):  # pragma: no cover - compiled
+        for t in range(len(rows_out)):
+            counts[rows_out[t], cols_out[t]] -= 1.0
+        for t in range(len(rows_in)):
+            counts[rows_in[t], cols_in[t]] += 1.0
 
     @njit(cache=True, nogil=True)
     def walk(start, lp, expect, slack, threshold):  # pragma: no cover - compiled
@@ -105,14 +105,17 @@ _NB_SHIFT, _NB_WALK, _NB_UPDATE = _compiled()
 COMPILED = _NB_SHIFT is not None
 
 
-def shift_counts(counts: np.ndarray, drop: np.ndarray, chain: np.ndarray,
-                 compiled: bool = True) -> None:
-    """In place: remove the transitions of the state sequence ``drop`` from ``counts`` and
-    add those of ``chain`` (sequences of fewer than two states have none)."""
+def shift_counts(counts: np.ndarray, rows_out: np.ndarray, cols_out: np.ndarray,
+                 rows_in: np.ndarray, cols_in: np.ndarray, compiled: bool = True) -> None:
+    """In place: ``counts[rows_out, cols_out] -= 1`` and ``counts[rows_in, cols_in] += 1``
+    for every pair (repeated pairs count every time, as ``np.add.at``)."""
+    idx = [np.asarray(a, dtype=np.int64) for a in (rows_out, cols_out, rows_in, cols_in)]
+    if len(idx[0]) != len(idx[1]) or len(idx[2]) != len(idx[3]):
+        raise ValueError("shift_counts: rows and columns of unequal length")
     if compiled and _NB_SHIFT is not None and counts.flags.c_contiguous:
-        _NB_SHIFT(counts, np.asarray(drop, dtype=np.int64), np.asarray(chain, dtype=np.int64))
+        _NB_SHIFT(counts, *idx)
     else:
-        _shift_counts_np(counts, drop, chain)
+        _shift_counts_np(counts, *idx)
 
 
 def cusum(start: float, lp: np.ndarray, expect: float, slack: float, threshold: float,

@@ -9,16 +9,16 @@ from hsmc.core import kernels
 @pytest.mark.parametrize("seed", range(4))
 def test_shift_counts_is_add_at(seed):
     rng = np.random.default_rng(seed)
-    base = rng.integers(0, 50, (9, 9)).astype(float)
-    drop, chain = rng.integers(0, 9, int(rng.integers(0, 30))), rng.integers(0, 9, 40)
+    base = rng.integers(0, 50, (12, 4)).astype(float)  # rows x destination states
+    drop, chain = rng.integers(0, 12, int(rng.integers(0, 30))), rng.integers(0, 12, 40)
+    args = (drop[:-1], drop[1:] % 4, chain[:-1], chain[1:] % 4)
     a, b = base.copy(), base.copy()
-    kernels.shift_counts(a, drop, chain)
-    kernels.shift_counts(b, drop, chain, compiled=False)
+    kernels.shift_counts(a, *args)
+    kernels.shift_counts(b, *args, compiled=False)
     np.testing.assert_array_equal(a, b)
     ref = base.copy()
-    np.add.at(ref, (chain[:-1], chain[1:]), 1.0)
-    if len(drop) > 1:
-        np.add.at(ref, (drop[:-1], drop[1:]), -1.0)
+    np.add.at(ref, (chain[:-1], chain[1:] % 4), 1.0)
+    np.add.at(ref, (drop[:-1], drop[1:] % 4), -1.0)
     np.testing.assert_array_equal(a, ref)
 
 
