@@ -63,6 +63,10 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         print(f"benchmarks.library: {what}", file=sys.stderr, flush=True)
 
     with threadpool_limits(1):
+        # load every compiled kernel first (numba's cache), as the service does at start:
+        # a one-time cost that is not the rate
+        warm = WallWorld(preset("translate5"), seed=1).step(3000)
+        _feed(Learner(first_recluster=500), warm, 0, 3000, batch)
         # amortized: a whole run with its re-clusterings
         say(f"amortized run ({steps} steps of {scenario})")
         full = Learner()

@@ -142,10 +142,16 @@ class LearnerService:
         import numpy as np
         import zenoh
 
-        from ..core import recursion
+        from ..core import estimate, recursion
 
-        # load the compiled filter now, not while the first samples queue up behind it
+        # load the compiled kernels now, not while the first samples queue up behind them
         recursion.forward(np.ones((2, 2)), np.zeros((2, 2)), np.full(2, 0.5))
+        idx = np.zeros(1, dtype=np.int64)
+        recursion.filter_chain(np.ones((1, 1, 2)), np.ones((1, 2)), np.full(2, 0.5), 0.1, idx,
+                               idx, np.full(2, 0.5))
+        estimate.assemble(idx, np.ones(1, dtype=bool), [(idx, np.ones((1, 1)))], np.zeros(1),
+                          idx, [np.zeros((1, 1), dtype=np.int64)], (np.ones(1), idx, idx, 0),
+                          0.5, 1)
 
         self._subs.append(
             self.session.declare_subscriber(f"hsmc/{self.pattern}/samples", self._on_samples)
