@@ -31,6 +31,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels
 from .discretizer import Discretizer
 from .estimate import Estimate, assemble, concat, empty
+from .kernels import cusum, shift_counts
 from .memory import ContextMemory, Signature, signature, similarity
 from .recluster import Partition, recluster
 from .spectral import Embedding
@@ -250,13 +251,11 @@ class Learner:
         if (self.partition is None or self.pending or self.change_at >= 0
                 or not cfg.change_threshold or not len(lp)):
             return  # nothing to watch, or a change is already waiting for its re-clustering
-        walk = self.cusum + np.cumsum(-lp - self.expect - cfg.change_slack)
-        level = walk - np.minimum(np.minimum.accumulate(walk), 0.0)
-        hit = np.flatnonzero(level > cfg.change_threshold)
-        if not len(hit):
-            self.cusum = float(level[-1])
+        level, hit = cusum(self.cusum, lp, self.expect, cfg.change_slack, cfg.change_threshold)
+        if hit < 0:
+            self.cusum = level
             return
-        at = self.n_transitions + int(hit[0]) + 1
+        at = self.n_transitions + hit + 1
         self.cusum = 0.0
         self.change_at = at
         self.interval = cfg.recluster_every
@@ -287,12 +286,10 @@ class Learner:
         first = win.last
         n_old = min(win.total, win.size)
         drop = max(n_old + len(states) - win.size, 0)
-        if drop:
-            seq = win.oldest(drop + 1)
-            np.add.at(self.counts, (seq[:-1], self.protos.dest(seq[1:])), -1.0)
+        seq = win.oldest(drop + 1) if drop else states[:0]
         chain = np.concatenate(([first], states)) if first >= 0 else states
-        if len(chain) > 1:
-            np.add.at(self.counts, (chain[:-1], self.protos.dest(chain[1:])), 1.0)
+        dest = self.protos.dest  # one compiled pass instead of two np.add.at
+        shift_counts(self.counts, seq[:-1], dest(seq[1:]), chain[:-1], dest(chain[1:]))
         win.extend(states, labels[:, 0] if labels.ndim == 2 else labels)
 
     # ------------------------------------------------------------------ re-clustering
@@ -431,8 +428,12 @@ class Learner:
         """Posterior, ids, contexts and version in effect before a block's first move."""
         if self.partition is None:
             return np.zeros(0), self.level_ids[0], np.full(self.n_levels, -1), self.version
-        local = int(np.argmax(self.alpha))
-        ctx = self._contexts_of(np.array([local]))[0]
+        cur = int(np.argmax(self.alpha))  # _contexts_of for one context, on scalars
+        ctx = np.empty(self.n_levels, dtype=np.int64)
+        ctx[0] = self.level_ids[0][cur]
+        for lv, g in enumerate(self.partition.level_maps, start=1):
+            cur = int(g[cur])
+            ctx[lv] = self.level_ids[lv][cur]
         return self.alpha.copy(), self.level_ids[0], ctx, self.version
 
     def _level_occupancy(self) -> list[np.ndarray]:

@@ -19,6 +19,8 @@ import warnings
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
+from .kernels import block_update
+
 __all__ = ["Prototypes", "nearest"]
 
 
@@ -113,15 +115,13 @@ class Prototypes:
         regions, and refresh the scale. Returns {moved prototype: the prototype nearest
         its old place}, so past occurrences of a moved state can be given to the state
         that now covers that place."""
-        m = np.bincount(states, minlength=self.n).astype(float)
-        sums = np.stack([np.bincount(states, x[:, j], minlength=self.n)
-                         for j in range(x.shape[1])], axis=1)
-        self.counts = np.minimum(self.counts + m, self.count_cap)
-        won = m > 0
-        step = (sums[won] - m[won, None] * self.centers[won]) / self.counts[won, None]
-        self.centers[won] += step
-        self.usage = self.usage * self.decay + m
-        moved = self._grow(x, states, won) if self.novelty > 0 else {}
+        self.counts, self.usage = self.counts.copy(), self.usage.copy()  # new arrays
+        limit = self.novelty * self.typical
+        m, calm = block_update(np.ascontiguousarray(x, dtype=float), states, self.centers,
+                               self.counts, self.usage, self.count_cap, self.decay, self.mean,
+                               self.scale, self._scaled, limit * limit if self.novelty > 0
+                               else 0.0)
+        moved = {} if calm else self._grow(x, states, m > 0)
         g = self.scale_decay
         self._stat_n = g * self._stat_n + len(x)
         self._stat_sum = g * self._stat_sum + x.sum(0)
