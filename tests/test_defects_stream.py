@@ -263,3 +263,23 @@ def test_shutdown_counts_queued_samples_as_unlearned():
     assert svc._drops == {"r1": 30}
     with pytest.raises(queue.Empty):
         svc._q.get_nowait()
+
+
+def test_a_publisher_declares_its_motor_kind():
+    """Issue 9: the first message's motor_kind sets the new agent's learner; another kind
+    later is counted malformed with a reason, saying nothing is fine."""
+    agents = Agents(lambda a: Learner(**SMALL))
+    first = json.dumps({"seq": 0, "t": 0.0, "motor": [0.1], "sensor": [1.0],
+                        "motor_kind": "command"}).encode()
+    proc = agents.admit("arm1", first, J)
+    assert proc.learner.config.motor == "command"
+    assert proc.learner.config.n_prototypes == SMALL["n_prototypes"]  # the rest is kept
+    assert proc.process(first, J).batch is not None
+    assert proc.process(_sample(1), J).batch is not None  # unsaid: fine
+    other = json.dumps({"seq": 2, "t": 0.0, "motor": [0.1], "sensor": [1.0],
+                        "motor_kind": "position"}).encode()
+    res = proc.process(other, J)
+    assert res.batch is None and proc.counters.malformed == 1
+    assert "motor_kind 'position'" in res.events[0]["reason"]
+    plain = agents.admit("wall1", _sample(0), J)
+    assert plain.learner.config.motor == "position"

@@ -388,6 +388,7 @@ class LearnerService:
                 item = self._take(0.02)
                 if item is not None:
                     self.handle(*item)
+                    self.last_message = time.monotonic()  # idle counts from its end
                 now = time.monotonic()
                 if now - t_tick >= 0.25 or item is None:  # housekeeping: cheap
                     self._flush_drops()
@@ -404,7 +405,8 @@ class LearnerService:
                     break
                 if max_duration is not None and now - self.started >= max_duration:
                     break
-                if idle_exit and self.last_message and now - self.last_message >= idle_exit:
+                if (idle_exit and self.last_message and now - self.last_message >= idle_exit
+                        and self._q.empty()):  # a slow learner with a backlog is not idle
                     self._ended = self.last_message  # the report's seconds exclude the wait
                     break
         finally:

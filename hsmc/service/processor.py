@@ -230,6 +230,12 @@ class AgentProcessor:
         if self.dims is not None and dims != self.dims:
             reason = f"dimension change: motor/sensor {dims} after {self.dims}"
             return Result(None, events=[self.reject(reason, len(payload))])
+        own = getattr(getattr(self.learner, "config", None), "motor", None)
+        if batch.motor_kind and own is not None and batch.motor_kind != own:
+            reason = (f"motor_kind {batch.motor_kind!r}, but this agent's learner models the "
+                      f"motor as {own!r} (set by its first message or by --set motor=...); "
+                      "start a new agent id to change it")
+            return Result(None, events=[self.reject(reason, len(payload))])
         if self.skip_until is not None:
             # the replay of what the checkpoint holds is skipped; a seq below the episode's
             # start is a new episode, learned
@@ -269,6 +275,15 @@ class AgentProcessor:
         return Result(batch, est, payloads[0], reply_enc, events, payloads)
 
 
+def _declared(learner: Any, motor_kind: str) -> Any:
+    """The new learner, rebuilt with the motor kind its publisher declared (the factory's
+    config otherwise)."""
+    cfg = getattr(learner, "config", None)
+    if not motor_kind or cfg is None or cfg.motor == motor_kind or learner.n_samples:
+        return learner
+    return type(learner)(cfg.replace(motor=motor_kind), executor=learner.executor)
+
+
 class Agents:
     """The agents one learner process serves: a processor per agent, created with its
     learner on the agent's first sample message, the sinks they share, and the report.
@@ -293,14 +308,16 @@ class Agents:
         """An agent restored from a checkpoint."""
         self.processors[proc.agent] = proc
 
-    def get(self, agent: str) -> AgentProcessor:
-        """The agent's processor, created (with a new learner) on first use."""
+    def get(self, agent: str, motor_kind: str = "") -> AgentProcessor:
+        """The agent's processor, created (with a new learner) on first use; a
+        ``motor_kind`` declared by the first message sets the new learner's
+        ``LearnerConfig.motor``."""
         proc = self.processors.get(agent)
         if proc is None:
-            proc = self.processors[agent] = AgentProcessor(
-                agent, self.learner_factory(agent), self.sinks
-            )
-            log.info("new agent %s", agent)
+            learner = _declared(self.learner_factory(agent), motor_kind)
+            proc = self.processors[agent] = AgentProcessor(agent, learner, self.sinks)
+            log.info("new agent %s%s", agent,
+                     f" (motor: {motor_kind}, declared)" if motor_kind else "")
         return proc
 
     def admit(self, agent: str, payload: bytes, encoding: str) -> AgentProcessor | None:
@@ -311,7 +328,7 @@ class Agents:
         if proc is not None:
             return proc
         try:
-            wire.decode_samples(payload, encoding)
+            first = wire.decode_samples(payload, encoding)
         except ValueError as exc:
             n = self.orphan_malformed[agent] = self.orphan_malformed.get(agent, 0) + 1
             if n == 1 or n % 1000 == 0:
@@ -325,7 +342,7 @@ class Agents:
                             "another learner (e.g. --agents PATTERN) or raise --max-agents",
                             agent, self.max_agents)
             return None
-        return self.get(agent)
+        return self.get(agent, first.motor_kind)
 
     def truth(self, agent: str, payload: bytes, encoding: str) -> dict[str, Any] | None:
         """Ground truth: decoded and handed to the sinks (never learned). A bad truth

@@ -99,6 +99,7 @@ def publish_sim(
     from ..types import SampleBatch, TruthBatch
 
     world = make_world(scenario, seed, **(overrides or {}))
+    kind = world.motor_kind  # declared on every message: the learner models it so
     enc = wire.SAMPLES_PROTOBUF if encoding == "protobuf" else wire.JSON_ENCODING
     tenc = wire.TRUTH_PROTOBUF if encoding == "protobuf" else wire.JSON_ENCODING
     block = zenoh.CongestionControl.BLOCK
@@ -125,7 +126,7 @@ def publish_sim(
         while not stop.is_set() and (steps is None or sent < steps):
             n = batch if steps is None else min(batch, steps - sent)
             c = world.step(n)
-            pub.put(wire.encode_samples(SampleBatch(c.seq, c.t, c.motor, c.sensor), enc))
+            pub.put(wire.encode_samples(SampleBatch(c.seq, c.t, c.motor, c.sensor, kind), enc))
             if truth:
                 tpub.put(wire.encode_truth(TruthBatch(c.seq, c.config, c.d, c.phi), tenc))
             sent += n
