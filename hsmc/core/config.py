@@ -128,6 +128,9 @@ class LearnerConfig:
                            "moves the least-used prototype there (0: off)",
                            Interval(Real, 0, None))
 
+    steady_refit: bool = _spec(True, "while the world is unchanged (no change detected, the "
+                               "last partition held, the window full) a re-clustering only "
+                               "re-fits the contexts in effect", _Bool())
     motor: str = _spec("position", "what the motor channel is: 'position' (the sensor is a "
                        "function of it, the paper's wall) or 'command' (a velocity or torque: "
                        "contexts are laws of how sensor states follow from state and command)",

@@ -300,14 +300,25 @@ class Learner:
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
+        steady = self._steady(len(states), recent)
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config, k_hint, prev_models, nbrs, recent)
+                                      self.config, k_hint, prev_models, nbrs, recent, steady)
         delay = min(self.config.apply_delay, max(self.n_transitions // 4, 1))
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
-                        "recent": recent}
+                        "recent": recent, "steady": steady}
         self.next_trigger = self.n_transitions + self.interval
+
+    def _steady(self, n_states: int, recent: int | None) -> bool:
+        """Whether the next job may only re-fit the contexts in effect (see
+        :func:`recluster`): the last partition held (its interval doubled), no change was
+        detected since, and the window is full (while it grows, more data may show more
+        contexts, so the anytime refinement searches again). A function of the learner's
+        state, so a resumed run asks for the same job."""
+        cfg = self.config
+        return (cfg.steady_refit and self.partition is not None and recent is None
+                and self.interval > cfg.recluster_every and n_states > cfg.window)
 
     def _apply(self) -> None:
         pend, self.pending = self.pending, None
@@ -535,7 +546,8 @@ class Learner:
             if pend["neighbours"] is not None:
                 a["pending.neighbours"] = pend["neighbours"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
-                               "k_hint": pend["k_hint"], "recent": pend["recent"]}
+                               "k_hint": pend["k_hint"], "recent": pend["recent"],
+                               "steady": pend["steady"]}
         a = {k: np.array(v, copy=True) for k, v in a.items()}
         a["meta"] = copy.deepcopy(meta)
         return a
@@ -596,9 +608,11 @@ class Learner:
             prev = self.partition.models if self.partition is not None else None
             nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
                     else None)
+            steady = bool(pend.get("steady", False))  # older snapshots: a full job
             future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev, nbrs,
-                                          pend["recent"])
+                                          pend["recent"], steady)
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
+                            "steady": steady,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod

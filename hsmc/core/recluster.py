@@ -227,6 +227,7 @@ def recluster(
     prev_models: ContextModels | None = None,
     neighbours: np.ndarray | None = None,
     recent: int | None = None,
+    steady: bool = False,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
@@ -234,14 +235,27 @@ def recluster(
     re-fitted to the new window. It wins when it predicts the held-out quarter better,
     so a good solution is refined over time instead of being re-guessed from scratch.
     ``neighbours`` (P, m): each state's nearest prototypes, for the rows' back-off.
-    ``recent``: transitions since a detected change (at the end of the window)."""
+    ``recent``: transitions since a detected change (at the end of the window).
+    ``steady``: the world has not changed since a partition that held (no change
+    detected, the window full): the contexts in effect are re-fitted to the window and
+    nothing else is searched (no candidate k, no fresh seeds, no clone merges), which is
+    most of a job's cost. The learner asks for it; the change detector, a partition
+    that moved, or a window still growing bring the full search back."""
     prev, cur = states[:-1], states[1:]
-    labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
-                                                           neighbours)
-    info: dict = {"eigenvalues": emb.values.tolist()}
-    if scores:
-        info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
-    if prev_models is not None and not p.k and prev_models.n_states == n_states:
+    usable = prev_models is not None and not p.k and prev_models.n_states == n_states
+    steady = steady and usable
+    if steady:
+        graph, node = transition_graph(states // p.commands, n_states)
+        emb = embed(graph, p.k_max + 1, seed=p.seed)  # for the views; cheap
+        labels = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+        info: dict = {"eigenvalues": emb.values.tolist(), "steady": True}
+    else:
+        labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
+                                                               neighbours)
+        info = {"eigenvalues": emb.values.tolist()}
+        if scores:
+            info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
+    if usable and not steady:
         warm = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
         fresh_score = _heldout(states, labels, n_states, p, neighbours)
         warm_score = _heldout(states, warm, n_states, p, neighbours)
@@ -265,7 +279,7 @@ def recluster(
     if not p.k and not keep.all() and keep.any():  # prune contexts that explain ~nothing
         models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p,
                                  nbrs=neighbours)
-    if not p.k:
+    if not p.k and not steady:
         merged_labels, merges = _merge_clones(states, gamma, models.entry, n_states, p,
                                               neighbours)
         info["merges"] = merges

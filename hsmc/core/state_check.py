@@ -282,6 +282,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _int(pend, "apply_at", trig, MAX_COUNT)
         _int(pend, "k_hint", 1, max(cfg.k_max, 1) * 8, none=True)
         _int(pend, "recent", 0, MAX_COUNT, none=True)
+        if not isinstance(pend.get("steady", False), bool):
+            _fail("pending.steady", "expected true or false")
         ps = _arr(state, "pending.states", "i", 1)
         if len(ps) > cfg.window + 1:
             _fail("pending.states", "longer than the window")

@@ -27,6 +27,7 @@ def stream(name="translate5", seed=0, three_d=False):
     ("three levels", LearnerConfig(**SHORT, n_levels=3), False),
     ("3-D samples", LearnerConfig(**SHORT), True),
     ("parsimony", LearnerConfig(**SHORT, parsimony=True, k_max=8), False),
+    ("steady re-fits", LearnerConfig(**{**SHORT, "window": 2500}), False),
 ])
 def test_configs(name, config, three_d):
     check_learner(config, *stream(seed=1, three_d=three_d))
