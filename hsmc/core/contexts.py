@@ -150,6 +150,9 @@ def estimate_models(
     if nb is not None:
         pooled = _pooled(counts, nb, commands)
         back = (pooled + nb_prior * back) / (pooled.sum(axis=1, keepdims=True) + nb_prior)
+    if commands > 1:  # contexts as clones of one shared model (see _shared)
+        shared = counts.sum(axis=2, keepdims=True)
+        back = (shared + trans_prior * back) / (shared.sum(axis=1, keepdims=True) + trans_prior)
     trans = (counts + trans_prior * back) / (rows + trans_prior)
     w = np.asarray(weights, dtype=float)
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch),
@@ -196,6 +199,18 @@ class _Index:
                 / (pooled.sum(axis=1)[self.prev] + nb_prior))
 
 
+def _shared(pair_sum, rows, stay_resp, ix: _Index, back, prior: float) -> np.ndarray:
+    """With commands, a context's row first backs off to the row of all contexts together
+    (leave-one-out): contexts are clones of one shared model that differ only where their
+    own data says so. A context then pays nothing for the states it shares with others
+    (an arm that touches one object of three moves like the others everywhere else), so
+    splitting the data among contexts no longer costs prediction where they agree."""
+    tot = stay_resp.sum(1)
+    g_ij = np.maximum(pair_sum.sum(1)[ix.pair] - tot, 0.0)[:, None]
+    g_i = np.maximum(rows.sum(1)[ix.prev] - tot, 0.0)[:, None]
+    return (g_ij + prior * back) / (g_i + prior)
+
+
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
                 trans_prior, entry_prior, index: _Index | None = None, nb_prior: float = 2.0):
     """Stay/switch factors of each transition under models estimated from all the
@@ -221,6 +236,8 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
         back = entry_j / np.maximum(1.0 - entry_i, 1e-12)
     if ix.nb is not None:
         back = ix.pooled_factor(pair_sum, back, nb_prior)
+    if ix.commands > 1:
+        back = _shared(pair_sum, rows, stay_resp, ix, back, trans_prior)
     trans = (np.maximum(n_ij, 0.0) + trans_prior * back) / (np.maximum(n_i, 0.0) + trans_prior)
     w = np.asarray(weights, dtype=float)
     w = w / w.sum()

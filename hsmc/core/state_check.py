@@ -87,7 +87,7 @@ def _arr(state: dict[str, Any], name: str, kind: str, ndim: int,
                 _fail(name, f"shape {a.shape}, expected {want_s}")
     if kind == "f" and a.size and not np.isfinite(a).all():
         _fail(name, "non-finite value")
-    if kind == "f" and a.size and np.abs(a).max() > MAX_FLOAT:
+    if kind == "f" and a.size and float(np.abs(a).max()) > MAX_FLOAT:
         _fail(name, f"magnitude beyond {MAX_FLOAT:g}")
     if kind == "i" and a.dtype.kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
         _fail(name, "value beyond int64")
