@@ -18,6 +18,10 @@ from typing import Any
 __all__ = ["LearnerConfig", "Interval", "describe_fields"]
 
 
+POSITION_ROW_PRIOR = 100.0
+COMMAND_ROW_PRIOR = 50.0
+
+
 class Interval:
     """Numbers of one type in a range: ``Interval(Integral, 2, None)`` is an int >= 2;
     ``closed`` says which ends are included (``"left"``, ``"right"``, ``"both"``,
@@ -101,8 +105,10 @@ class LearnerConfig:
     meta_threshold: float = _spec(2.0, "lift above which contexts join a meta-state",
                                   Interval(Real, 0, None))
     em_iter: int = _spec(10, "EM iterations of the final fit", Interval(Integral, 1, None))
-    trans_prior: float = _spec(100.0, "prior weight (counts) of a transition row's back-off "
-                               "to its neighbours' rows", Interval(Real, 0, None, closed="neither"))
+    trans_prior: float | None = _spec(
+        None, "prior weight (counts) of a transition row's back-off to its neighbours' rows "
+        "(null: 100 when the motor is a position, 50 with commands)", None,
+        Interval(Real, 0, None, closed="neither"))
     entry_prior: float = _spec(2.0, "prior weight of a context's entry distribution",
                                Interval(Real, 0, None, closed="neither"))
     seed: int = _spec(0, "random seed (k-means++ seeding, spectral step)",
@@ -135,7 +141,7 @@ class LearnerConfig:
                        "function of it, the paper's wall) or 'command' (a velocity or torque: "
                        "contexts are laws of how sensor states follow from state and command)",
                        _OneOf("position", "command"))
-    n_commands: int = _spec(8, "command prototypes (motor='command': the command is "
+    n_commands: int = _spec(4, "command prototypes (motor='command': the command is "
                             "discretized into this many bins)", Interval(Integral, 1, None))
 
     def __post_init__(self) -> None:
@@ -155,6 +161,18 @@ class LearnerConfig:
         if self.k is None and self.k_max < 2:
             raise ValueError(f"k_max must be >= 2 when k is null (k is chosen among at least "
                              f"two candidates), got {self.k_max}")
+
+    @property
+    def row_prior(self) -> float:
+        """The row back-off weight in effect: ``trans_prior``, or by default 100 for a
+        position (a row of the joint prototypes must not be sharpened by splitting a wall,
+        see :mod:`hsmc.core.contexts`) and 50 with commands (rows are per command and
+        back off first to the shared row of all contexts, so a context's own response to a
+        command needs less data to count). Measured on the arm, rooms and pendulum
+        worlds (README, "Beyond the wall")."""
+        if self.trans_prior is not None:
+            return float(self.trans_prior)
+        return POSITION_ROW_PRIOR if self.motor == "position" else COMMAND_ROW_PRIOR
 
     @property
     def commands(self) -> int:

@@ -44,7 +44,7 @@ def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = Non
         labels,
         n_states,
         n_iter=n_iter or p.em_iter,
-        trans_prior=p.trans_prior,
+        trans_prior=p.row_prior,
         entry_prior=p.entry_prior,
         neighbours=nbrs,
         commands=p.commands,

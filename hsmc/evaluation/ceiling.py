@@ -53,7 +53,7 @@ def ceiling_ari(x: np.ndarray, truth: np.ndarray, half: int, *, seed: int = 0,
     states, cent = joint_states(x, half, n_prototypes, seed)
     nbrs = _neighbours(cent, cfg.neighbours) if cfg.neighbours else None
     post, _, ends, _ = label_trained_filter(
-        states, truth, n_prototypes, half, trans_prior=cfg.trans_prior,
+        states, truth, n_prototypes, half, trans_prior=cfg.replace(motor="position").row_prior,
         entry_prior=cfg.entry_prior, neighbours=nbrs)
     best = np.argmax(post, axis=1)
     # each sample carries the estimate of the last transition ending at or before it

@@ -127,7 +127,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "marginal_bits_per_step": marginal,
         "oracle_bits_per_step": oracle,
         "filter_oracle_bits_per_step": filter_oracle_bits(
-            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.trans_prior,
+            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
             entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
         if fit_refs else None,
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),

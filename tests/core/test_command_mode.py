@@ -56,9 +56,9 @@ def test_reversed_controls_are_found_only_by_the_command_mode(ring):
         if mode == "command":
             assert [len(lv["contexts"]) for lv in lr.summary()["levels"]] == [2, 2]
             bits = np.mean(np.concatenate([e.surprise for e in ests])[h:])
-    assert scores["command"] >= 0.9, scores  # measured 0.96
+    assert scores["command"] >= 0.9, scores  # measured 0.97
     assert scores["command"] - scores["position"] >= 0.3, scores  # position mode: 0.01, one context
-    assert bits < 1.8  # knows the law: measured 1.35 (position mode 2.8)
+    assert bits < 1.8  # knows the law: measured 1.06 (position mode 2.8)
 
 
 def test_command_rows_predict_sensor_states():
@@ -123,7 +123,7 @@ def test_pooling_per_state_is_the_pooling_over_the_expanded_rows():
 
 @pytest.mark.parametrize("world, seed, steps, margin", [
     ("rooms", 0, 16000, 0.9),  # measured 1.00 (3 contexts); position mode finds one context
-    ("arm", 2, 24000, 0.6),  # measured 0.77 (seeds 0-2: 0.69 0.57 0.77); position mode 0.00
+    ("arm", 2, 24000, 0.6),  # measured 0.84 (seeds 0-2: 0.74 0.58 0.84); position mode 0.00
 ])
 def test_command_worlds_short_run(world, seed, steps, margin):
     from hsmc.sim import make_world

@@ -17,7 +17,9 @@ from hsmc.sim import WallWorld, preset
 def test_defaults_are_what_runs():
     c = LearnerConfig()
     assert (c.n_prototypes, c.warmup, c.window, c.k, c.n_levels) == (150, 1000, 30000, None, 2)
-    assert (c.trans_prior, c.entry_prior, c.em_iter, c.em_iter_search) == (100.0, 2.0, 10, 5)
+    assert (c.row_prior, c.entry_prior, c.em_iter, c.em_iter_search) == (100.0, 2.0, 10, 5)
+    assert c.trans_prior is None and c.replace(motor="command").row_prior == 50.0
+    assert c.replace(motor="command", trans_prior=7.0).row_prior == 7.0
     assert (c.parsimony, c.min_share) == (False, 0.01)
 
 
@@ -30,7 +32,7 @@ def test_defaults_are_what_runs():
     ("k", 0, "k must be None or an int >= 1, got 0"),
     ("k", "five", "k must be None or an int >= 1, got 'five'"),
     ("n_levels", True, "n_levels must be an int >= 1, got True"),
-    ("trans_prior", 0.0, "trans_prior must be a number > 0, got 0.0"),
+    ("trans_prior", 0.0, "trans_prior must be None or a number > 0, got 0.0"),
     ("entry_prior", float("inf"), "entry_prior must be a number > 0, got inf"),
     ("min_share", 1.0, "min_share must be a number in [0, 1), got 1.0"),
     ("parsimony", 1, "parsimony must be true or false, got 1"),
