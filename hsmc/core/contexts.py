@@ -53,7 +53,7 @@ class ContextModels:
 
     def factors(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stay and switch likelihood factors (T, k) of the transitions prev -> cur."""
-        dest = cur // self.commands if self.commands > 1 else cur
+        dest = _dest(cur, self.commands)
         stay = (1.0 - self.switch) * self.trans[prev, dest]
         sw = self.switch * self.weights * self.entry[dest]
         return stay, sw

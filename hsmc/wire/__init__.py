@@ -134,6 +134,7 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     _check_rows(sensor, "sensor")
     if not np.all(np.isfinite(t)):
         raise ValueError("field 't': non-finite value")
+    kind = "" if kind is None else kind  # JSON null: the publisher does not say
     if kind not in MOTOR_KINDS:
         raise ValueError(f"field 'motor_kind': expected 'position' or 'command', got "
                          f"{str(kind)[:40]!r}")

@@ -200,6 +200,11 @@ def test_motor_kind_is_declared_round_trips_and_is_checked(enc, n):
     b = dataclasses.replace(_batch(n), motor_kind="command")
     assert wire.decode_samples(wire.encode_samples(b, enc), enc).motor_kind == "command"
     assert wire.decode_samples(wire.encode_samples(_batch(n), enc), enc).motor_kind == ""
+    null = b'{"seq": 1, "t": 0, "motor": [1], "sensor": [2], "motor_kind": null}'
+    assert wire.decode_samples(null, wire.JSON_ENCODING).motor_kind == ""
+    for junk in (b"5", b'["command"]', b'{"a": 1}'):
+        with pytest.raises(ValueError, match="motor_kind"):
+            wire.decode_samples(null.replace(b"null", junk), wire.JSON_ENCODING)
     bad = dataclasses.replace(_batch(n), motor_kind="torque")
     with pytest.raises(ValueError, match="motor_kind"):
         wire.decode_samples(wire.encode_samples(bad, enc), enc)
