@@ -102,3 +102,16 @@ def test_every_package_is_installed():
                (ROOT / "hsmc").rglob("__init__.py")} | {"hsmc.bridges"}
     assert packages == on_disk
     assert conf["package-dir"] == {"hsmc.bridges": "bridges"}
+
+
+def test_the_core_uses_only_numpy_scipy_and_numba():
+    """The core's third-party imports: numpy, scipy and numba (no scikit-learn estimators,
+    whose thread pools and per-call overhead do not belong in the learner's jobs)."""
+    import sys
+
+    allowed = {"numpy", "scipy", "numba", "hsmc"}
+    for name, path in _modules().items():
+        if name == "hsmc.core" or name.startswith("hsmc.core."):
+            top = {m.split(".")[0] for m in _imports(name, path)}
+            extra = {t for t in top - allowed if t not in sys.stdlib_module_names}
+            assert not extra, (name, extra)
