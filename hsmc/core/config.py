@@ -66,6 +66,19 @@ class _OneOf:
         return "one of " + ", ".join(repr(o) for o in self.options)
 
 
+class _Channels:
+    """A list of distinct sensor channel indices (ints >= 0); empty: none."""
+
+    def accepts(self, value: Any) -> bool:
+        if not isinstance(value, (list, tuple)):
+            return False
+        ok = all(isinstance(v, Integral) and not isinstance(v, bool) and v >= 0 for v in value)
+        return ok and len(set(value)) == len(value)
+
+    def __str__(self) -> str:
+        return "a list of distinct sensor channel indices (ints >= 0)"
+
+
 class _Bool:
     def accepts(self, value: Any) -> bool:
         return isinstance(value, bool)
@@ -143,10 +156,16 @@ class LearnerConfig:
                        _OneOf("position", "command"))
     n_commands: int = _spec(4, "command prototypes (motor='command': the command is "
                             "discretized into this many bins)", Interval(Integral, 1, None))
+    change_channels: tuple[int, ...] = _spec(
+        (), "sensor channels (0-based) whose change since the previous sample joins the sensor "
+        "state: the channels a command acts on through their rate (a velocity under a torque "
+        "or a force, whose change is the acceleration the command produces)", _Channels())
 
     def __post_init__(self) -> None:
         for f in fields(self):
             _check_field(f.name, getattr(self, f.name), f.metadata["allowed"])
+        # JSON gives a list; a frozen config holds a tuple (hashable, one spelling)
+        object.__setattr__(self, "change_channels", tuple(int(c) for c in self.change_channels))
         if self.warmup < self.n_prototypes:
             raise ValueError(f"warmup must be >= n_prototypes ({self.n_prototypes}), "
                              f"got {self.warmup}")

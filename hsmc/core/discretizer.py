@@ -23,7 +23,31 @@ import numpy as np
 
 from .prototypes import Prototypes
 
-__all__ = ["Discretizer", "row_neighbours"]
+__all__ = ["Discretizer", "check_channels", "row_neighbours", "sensor_changes"]
+
+
+def check_channels(channels: tuple[int, ...], n_sensor: int) -> None:
+    """ValueError unless every declared change channel is a sensor column."""
+    bad = [c for c in channels if c >= n_sensor]
+    if bad:
+        raise ValueError(f"change_channels: channel {bad[0]} but the sensor has {n_sensor} "
+                         f"channels (0..{n_sensor - 1}); declare channels of this stream")
+
+
+def sensor_changes(sensor: np.ndarray, channels: tuple[int, ...],
+                   last: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """The change of each declared channel since the previous sample, (n, len(channels)),
+    and the new last values. These columns join the sensor vector the prototypes
+    discretize: under a torque the law of a context is how a velocity changes, and that
+    change is often far below what prototypes spread over the velocity's whole range
+    resolve; scaled on its own, it gets a resolution of its own. The stream's first
+    sample has no previous one: its change is 0. ``last`` carries across batches, so
+    the columns do not depend on how the stream is cut."""
+    if not channels:
+        return sensor[:, :0], last
+    v = sensor[:, list(channels)]
+    prev = v[:1] if last is None else last[None, :]
+    return np.diff(v, axis=0, prepend=prev), v[-1].copy()
 
 
 def row_neighbours(sensor_nbrs: np.ndarray, commands: int) -> np.ndarray:

@@ -29,7 +29,7 @@ from ..events import (
 from . import inspection
 from .config import LearnerConfig
 from .contexts import ContextModels
-from .discretizer import Discretizer
+from .discretizer import Discretizer, check_channels, sensor_changes
 from .estimate import Estimate, assemble, concat, empty
 from .kernels import cusum, shift_counts
 from .memory import ContextMemory, Signature, signature, similarity
@@ -79,6 +79,7 @@ class Learner:
         self.n_transitions = 0
         self.n_duplicates = 0
         self.last_state = -1
+        self.last_rates: np.ndarray | None = None  # last sample's change channels
         # windowed counts of (state row -> sensor state) moves
         self.counts = np.zeros((cfg.n_prototypes * cfg.commands, cfg.n_prototypes))
         self.marginal = self.counts.copy()  # counts as of the last block boundary
@@ -109,8 +110,11 @@ class Learner:
         """A batch of samples, arrays (n, dm) and (n, ds), in stream order."""
         motor, sensor = check_batch(motor, sensor, self.dims)
         if self.dims is None:
+            check_channels(self.config.change_channels, sensor.shape[1])
             self.dims = (motor.shape[1], sensor.shape[1])
-        x = np.hstack([motor, sensor])
+        changes, self.last_rates = sensor_changes(sensor, self.config.change_channels,
+                                                  self.last_rates)
+        x = np.hstack([motor, sensor, changes])
         parts = []
         i = 0
         while i < len(x):
@@ -509,6 +513,7 @@ class Learner:
             for k, v in self.protos.state_dict().items():
                 a[f"protos.{k}"] = v
         a["warm"] = np.vstack(self._warm) if self._warm else np.zeros((0, 0))
+        a["last_rates"] = self.last_rates if self.last_rates is not None else np.zeros(0)
         a["block_x"] = np.vstack(self._block_x) if self._block_x else np.zeros((0, 0))
         a["block_s"] = (np.concatenate(self._block_s) if self._block_s
                         else np.zeros(0, np.int64))
@@ -573,6 +578,9 @@ class Learner:
             self.protos.load_state({k[7:]: v for k, v in a.items() if k.startswith("protos.")},
                                    self.dims[0])
         self._warm = [np.array(a["warm"])] if a["warm"].size else []
+        rates = a.get("last_rates")  # absent in snapshots from before change channels
+        self.last_rates = (np.array(rates, dtype=float) if rates is not None and rates.size
+                           else None)
         self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
         self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
         self.window = TransitionWindow(cfg.window + 1)

@@ -135,7 +135,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         if not (isinstance(dims, list | tuple) and len(dims) == 2 and all(
                 isinstance(d, int) and not isinstance(d, bool) and 1 <= d <= 1024 for d in dims)):
             _fail("dims", "expected two integers in 1..1024")
-        dim = int(dims[0]) + int(dims[1])
+        extra = len(cfg.change_channels)  # the declared channels' changes join the sensor
+        dim = int(dims[0]) + int(dims[1]) + extra
     else:
         dim = None
     n_samples = _int(meta, "n_samples")
@@ -165,7 +166,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     r = n * u
     buf_dim = dim  # samples hold motor and sensor columns
     if "protos.centers" in state:
-        sensor_dim = None if dim is None or u == 1 else int(dims[1])  # type: ignore[index]
+        sensor_dim = (None if dim is None or u == 1
+                      else int(dims[1]) + len(cfg.change_channels))  # type: ignore[index]
         d = _check_protos(state, "protos", n, dim if u == 1 else sensor_dim)
         if u > 1:
             _check_protos(state, "protos.cmd", u,
@@ -180,6 +182,9 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
             _fail(name, f"dimension {a.shape[1]}, expected {buf_dim}")
         if a.size and a.shape[1] > 2048:
             _fail(name, "dimension beyond 2048")
+    rates = state.get("last_rates")
+    if rates is not None and rates.size:
+        _arr(state, "last_rates", "f", 1, (len(cfg.change_channels),))
     warm = state["warm"]
     if warm.size and len(warm) > cfg.warmup:
         _fail("warm", f"{len(warm)} rows > warmup {cfg.warmup}")

@@ -24,6 +24,7 @@ from .hmm import require_hmmlearn
 from .metrics import (
     adjusted_rand,
     eta_squared,
+    filter_oracle_ari,
     filter_oracle_bits,
     reference_bits,
     switch_latency,
@@ -32,14 +33,15 @@ from .table import format_table
 from .trace import trace_of_parts
 from .truth import distance_bins
 
-__all__ = ["evaluate_run", "evaluate", "parse_seeds", "parse_baselines", "register"]
+__all__ = ["evaluate_run", "evaluate", "parse_seeds", "parse_baselines", "parse_channels",
+           "register"]
 
 METRICS = (
     "ari_level1", "ari_top", "bits_per_step", "marginal_bits_per_step",
     "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
     "paper_ari_state", "paper_ari_transition", "samples_per_s", "largest_share",
     "ari_last_phase", "ari_last_phase_top", "ari_last_phase_10k", "detection_latency_max",
-    "id_recall", "ceiling_ari_top", "hmm_ari", "hmm_ari_3k",
+    "id_recall", "ceiling_ari_top", "filter_oracle_ari_top", "hmm_ari", "hmm_ari_3k",
 )
 
 
@@ -58,6 +60,7 @@ class RunSpec:
     baseline: bool = True  # the paper's method
     hmm: bool = False  # the Gaussian HMM baseline (needs the baselines extra)
     motor: str | None = None  # LearnerConfig.motor; None: the world's motor_kind
+    change_channels: tuple[int, ...] | None = None  # None: the world's change_channels
     passes: int = 1  # the same stream fed this many times (scored on the last pass)
     phases: str | None = None  # override the world's schedule ("40000:0,1,2;40000:0-4")
     trace_every: int = 0  # > 0: add run["trace"], every n-th sample of the scored pass
@@ -70,6 +73,15 @@ def parse_seeds(text: str) -> list[int]:
         a, _, b = part.partition("-")
         out.extend(range(int(a), int(b) + 1) if b else [int(a)])
     return out
+
+
+def parse_channels(text: str | None) -> tuple[int, ...] | None:
+    """'2' -> (2,); '0,2' -> (0, 2); 'none' -> (); None -> None (the world's own)."""
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return ()
+    return tuple(int(c) for c in text.split(","))
 
 
 def parse_baselines(text: str) -> set[str]:
@@ -93,6 +105,10 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     motor_kind = spec.motor or world.motor_kind
     if cfg.motor != motor_kind:
         cfg = cfg.replace(motor=motor_kind)
+    if spec.change_channels is not None:
+        cfg = cfg.replace(change_channels=spec.change_channels)
+    elif not cfg.change_channels and world.change_channels:
+        cfg = cfg.replace(change_channels=world.change_channels)
     learner = Learner(cfg)
     motor = np.tile(chunk.motor, (spec.passes, 1))
     sensor = np.tile(chunk.sensor, (spec.passes, 1))
@@ -130,6 +146,10 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
             sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
             entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
         if fit_refs else None,
+        "filter_oracle_ari_top": filter_oracle_ari(
+            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
+            entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
+        if fit_refs and not continuous and len(np.unique(tw[:ref_half])) > 1 else None,
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
@@ -223,6 +243,12 @@ def run(args: argparse.Namespace) -> int:
               "alone is 1 000 samples)", file=sys.stderr)
         return 2
     try:
+        channels = parse_channels(args.change_channels)
+    except ValueError:
+        print(f"hsmc eval: bad --change-channels {args.change_channels!r} (use 2 or 0,2, or "
+              "none)", file=sys.stderr)
+        return 2
+    try:
         if args.plot:
             from .plot import require_pyplot
 
@@ -233,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
                           sigma_m=args.sigma_m, baseline="paper" in baselines,
                           hmm="hmm" in baselines, motor=args.motor,
+                          change_channels=channels,
                           passes=args.passes, phases=args.phases,
                           trace_every=10 if args.plot else 0)
         traces = [r.pop("trace") for r in result["runs"] if "trace" in r]
@@ -282,6 +309,10 @@ def register(sub) -> None:
     p.add_argument("--motor", choices=["position", "command"], default=None,
                    help="LearnerConfig.motor for the learner (default: the world's own, "
                    "'position' at the wall, 'command' in arm, rooms, pendulum)")
+    p.add_argument("--change-channels", default=None, metavar="LIST",
+                   help="LearnerConfig.change_channels: sensor channels whose change joins "
+                   "the state, e.g. 2 or 0,2, or none (default: the world's own; the "
+                   "pendulum declares its angular velocity, 2)")
     p.add_argument("--json", action="store_true", help="one JSON object: runs, median")
     p.add_argument("--plot", metavar="OUT.png", default=None,
                    help="draw the per-block ARI curves and the first seed's level-1 "

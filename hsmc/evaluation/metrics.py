@@ -128,3 +128,18 @@ def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_pr
     n_moves = len(lp)
     total = -(lp.sum() + n_moves * np.log2(1 - p_dup)) - (n_test - n_moves) * np.log2(p_dup)
     return float(total / n_test)
+
+
+def filter_oracle_ari(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
+                      neighbours=None, commands=1) -> float:
+    """Per-sample ARI over samples >= half of the label-trained filter's argmax context
+    (:func:`label_trained_filter`) on the learner's OWN states: the ceiling of the
+    learning part alone (the states are given), where ``ceiling_ari_top`` is the ceiling
+    on a fixed yardstick of joint-vector prototypes. Each sample carries the estimate of
+    the last transition ending at or before it."""
+    post, _, ends, _ = label_trained_filter(states, config, n_states, half, trans_prior,
+                                            entry_prior, neighbours, commands)
+    best = np.argmax(post, axis=1)
+    at = np.searchsorted(ends, np.arange(half, len(states)), side="right") - 1
+    return adjusted_rand(np.asarray(config)[half:], best[np.maximum(at, 0)])
+

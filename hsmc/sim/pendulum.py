@@ -63,6 +63,9 @@ class PendulumWorld(CommandWorld):
 
     config: PendulumConfig = field(default_factory=PendulumConfig)
     seed: int = 0
+    # theta-dot (channel 2) is the rate a torque acts on: its change is the angular
+    # acceleration, 3 g / (2 l) sin(theta) + 3 / (m l^2) u, the law that holds the mass
+    change_channels = (2,)
 
     def __post_init__(self) -> None:
         cfg = self.config

@@ -78,6 +78,7 @@ class CommandWorld:
     (``_advance``). Subclasses set ``_switch`` (a :class:`StickySwitch`) and ``_dt``."""
 
     motor_kind = "command"
+    change_channels: tuple[int, ...] = ()  # rate channels a command accelerates
     _switch: StickySwitch
     _dt: float
     _seq: int = 0

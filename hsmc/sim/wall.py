@@ -162,6 +162,7 @@ class WallWorld:
     config: WorldConfig = field(default_factory=WorldConfig)
     seed: int = 0
     motor_kind = "position"  # the sensor is a function of the motor (the heading)
+    change_channels = ()  # no rate channels: the motor is a position
 
     @property
     def n_contexts(self) -> int:

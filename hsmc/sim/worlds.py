@@ -1,5 +1,5 @@
 """Every simulated world by name: the wall presets of the paper and the command-driven
-worlds (arm, rooms, pendulum). ``make_world(name, seed)`` is what ``hsmc sim`` and
+worlds (arm, rooms, pendulum, car). ``make_world(name, seed)`` is what ``hsmc sim`` and
 ``hsmc eval`` call; every world has ``step(n) -> Chunk``, ``n_contexts`` and
 ``motor_kind`` ("position": the sensor is a function of the motor, as at the wall;
 "command": the motor is a velocity or torque, and a context is a law of how the sensors
@@ -11,6 +11,7 @@ from dataclasses import fields, replace
 from typing import Any, Protocol
 
 from .arm import ArmConfig, ArmWorld
+from .car import CarConfig, CarWorld
 from .pendulum import PendulumConfig, PendulumWorld
 from .rooms import RoomsConfig, RoomsWorld
 from .wall import PRESETS, Chunk, WallWorld, preset
@@ -20,6 +21,7 @@ __all__ = ["World", "WORLDS", "world_names", "make_world", "is_wall"]
 
 class World(Protocol):
     motor_kind: str
+    change_channels: tuple[int, ...]  # sensor channels whose change the learner is told of
 
     @property
     def n_contexts(self) -> int: ...
@@ -30,6 +32,7 @@ class World(Protocol):
 # name -> (world class, its config class); the pendulum imports gymnasium only when made
 WORLDS: dict[str, tuple[type, type]] = {
     "arm": (ArmWorld, ArmConfig),
+    "car": (CarWorld, CarConfig),
     "rooms": (RoomsWorld, RoomsConfig),
     "pendulum": (PendulumWorld, PendulumConfig),
 }

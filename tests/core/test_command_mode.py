@@ -124,8 +124,7 @@ def test_pooling_per_state_is_the_pooling_over_the_expanded_rows():
 @pytest.mark.parametrize("world, seed, steps, margin", [
     ("rooms", 0, 16000, 0.9),  # measured 1.00 (3 contexts); position mode finds one context
     ("arm", 2, 24000, 0.6),  # measured 0.84 (seeds 0-2: 0.74 0.58 0.84); position mode 0.00
-    # the physics engine (gymnasium): below its target, but the contexts are found at all
-    ("pendulum", 1, 24000, 0.3),  # measured 0.41 (seeds 1-3: 0.41 0.12 0.26); position 0.00
+    # the pendulum (gymnasium): tests/core/test_change_channels.py
 ])
 def test_command_worlds_short_run(world, seed, steps, margin):
     from hsmc.sim import make_world

@@ -1,4 +1,4 @@
-"""The command-driven worlds (arm, rooms, pendulum) and the registry that names every
+"""The command-driven worlds (arm, rooms, pendulum, car) and the registry that names every
 world: determinism, chunk invariance, shapes, the documented dwell, and each world's
 physics checked against its own definition."""
 
@@ -13,11 +13,11 @@ from hsmc.sim.rooms import RoomsConfig, RoomsWorld
 from hsmc.sim.switching import SmoothPolicy, StickySwitch
 from hsmc.sim.worlds import WORLDS
 
-SHAPES = {"arm": (2, 3), "rooms": (2, 4), "pendulum": (1, 3)}
+SHAPES = {"arm": (2, 3), "rooms": (2, 4), "pendulum": (1, 3), "car": (1, 2)}
 
 
 def _world(name, seed=0, **over):
-    if name == "pendulum":
+    if name in ("pendulum", "car"):
         pytest.importorskip("gymnasium")
     return make_world(name, seed, **over)
 
@@ -125,6 +125,25 @@ def test_pendulum_mass_sets_the_engine_dynamics():
     # and the regime: the light pendulum swings faster than the heavy one
     speed = [np.abs(omega[c.config == i]).mean() for i in range(3)]
     assert speed[0] > speed[2]
+
+
+def test_car_power_sets_the_engine_dynamics():
+    pytest.importorskip("gymnasium")
+    w = make_world("car", 0, noise=(0.0, 0.0))
+    assert w.change_channels == (1,)
+    c = w.step(4000)
+    powers = np.asarray(w.config.powers)
+    x, v, f = c.sensor[:, 0], c.sensor[:, 1], c.motor[:, 0]
+    assert np.abs(f).max() <= 1.0 and len(np.unique(c.config)) == 3
+
+    def predicted(p):  # MountainCarContinuous-v0: v' = v + f p - 0.0025 cos(3 x), clipped
+        return np.clip(v[:-1] + f[1:] * p - 0.0025 * np.cos(3 * x[:-1]), -0.07, 0.07)
+
+    free = (x[1:] > -1.2 + 1e-6) & (np.abs(v[1:]) < 0.07 - 1e-6)  # no wall, no speed cap
+    np.testing.assert_allclose(v[1:][free], predicted(powers[c.config[1:]])[free], atol=1e-6)
+    wrong = powers[(c.config[1:] + 1) % 3]
+    pushed = free & (np.abs(f[1:]) > 0.5)
+    assert np.median(np.abs(v[1:] - predicted(wrong))[pushed]) > 3e-4  # the power matters
 
 
 def test_pendulum_without_gymnasium_names_the_extra(monkeypatch):
