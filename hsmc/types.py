@@ -23,13 +23,16 @@ class _Steps:
 class SampleBatch(_Steps):
     """n sensorimotor samples: seq, t (n,) float64 seconds, motor (n, dm) and sensor
     (n, ds) float64; ``motor_kind``: what the publisher declares its motor channel to be
-    ("position" or "command"; "" when it says nothing)."""
+    ("position" or "command"; "" when it says nothing); ``change_channels``: the sensor
+    channels it declares as rates a command accelerates (``LearnerConfig.change_channels``;
+    empty when it says nothing)."""
 
     seq: np.ndarray
     t: np.ndarray
     motor: np.ndarray
     sensor: np.ndarray
     motor_kind: str = ""
+    change_channels: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -126,7 +126,8 @@ def publish_sim(
         while not stop.is_set() and (steps is None or sent < steps):
             n = batch if steps is None else min(batch, steps - sent)
             c = world.step(n)
-            pub.put(wire.encode_samples(SampleBatch(c.seq, c.t, c.motor, c.sensor, kind), enc))
+            pub.put(wire.encode_samples(SampleBatch(c.seq, c.t, c.motor, c.sensor, kind,
+                                                    world.change_channels), enc))
             if truth:
                 tpub.put(wire.encode_truth(TruthBatch(c.seq, c.config, c.d, c.phi), tenc))
             sent += n

@@ -108,7 +108,7 @@ def _check_rows(arr: np.ndarray, name: str) -> None:
 def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     """Decode and validate a sample message (one sample or a batch)."""
     if _is_json(payload, encoding, "SampleBatch"):
-        seq, t, motor, sensor, kind = json_codec.samples_fields(payload)
+        seq, t, motor, sensor, kind, channels = json_codec.samples_fields(payload)
     else:
         f = decode_fields("SampleBatch", payload)
         seq, t = f["seq"], f["t"]
@@ -124,6 +124,7 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
         motor = f["motor"].reshape(n, int(f["motor_dim"]))
         sensor = f["sensor"].reshape(n, int(f["sensor_dim"]))
         kind = f["motor_kind"]
+        channels = f["change_channels"].tolist()
     n = len(seq)
     if n == 0:
         raise ValueError("empty batch")
@@ -138,7 +139,24 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     if kind not in MOTOR_KINDS:
         raise ValueError(f"field 'motor_kind': expected 'position' or 'command', got "
                          f"{str(kind)[:40]!r}")
-    return SampleBatch(seq=seq, t=t, motor=motor, sensor=sensor, motor_kind=kind)
+    return SampleBatch(seq=seq, t=t, motor=motor, sensor=sensor, motor_kind=kind,
+                       change_channels=_channels(channels, sensor.shape[1]))
+
+
+def _channels(raw: Any, n_sensor: int) -> tuple[int, ...]:
+    """The declared change channels: distinct sensor column indices (None or [] unsaid)."""
+    if raw is None:
+        return ()
+    bad = (f"field 'change_channels': expected distinct sensor channel indices in "
+           f"0..{n_sensor - 1}")
+    if not isinstance(raw, list) or len(raw) > n_sensor:
+        raise ValueError(bad)
+    for c in raw:
+        if isinstance(c, bool) or not isinstance(c, int) or not 0 <= c < n_sensor:
+            raise ValueError(bad)
+    if len(set(raw)) != len(raw):
+        raise ValueError(bad)
+    return tuple(raw)
 
 
 def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> bytes:
@@ -154,6 +172,9 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
         }
         if batch.motor_kind:
             obj["motor_kind"] = batch.motor_kind
+        if batch.change_channels:
+            # a tuple: message-level, so the one-sample form must not unwrap it (a list)
+            obj["change_channels"] = tuple(int(c) for c in batch.change_channels)
         return json_codec.dumps(obj, single=len(batch) == 1)
     return encode_fields(
         "SampleBatch",
@@ -165,6 +186,7 @@ def encode_samples(batch: SampleBatch, encoding: str = SAMPLES_PROTOBUF) -> byte
             "sensor_dim": sensor.shape[1],
             "sensor": sensor,
             "motor_kind": batch.motor_kind or None,
+            "change_channels": np.asarray(batch.change_channels, dtype=np.int64),
         },
     )
 

@@ -132,9 +132,9 @@ def _seq(obj: dict[str, Any]) -> tuple[np.ndarray, bool]:
 
 
 def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                           Any]:
-    """(seq, t, motor, sensor, motor_kind) from a JSON sample message (not yet
-    range-checked; motor_kind "" when absent)."""
+                                           Any, Any]:
+    """(seq, t, motor, sensor, motor_kind, change_channels) from a JSON sample message (not
+    yet range-checked; motor_kind "" and change_channels None when absent)."""
     obj = loads(payload)
     seq, single = _seq(obj)
     t = _column(_get(obj, "t"), "t", np.float64, single)
@@ -146,7 +146,7 @@ def samples_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
             _no_bools(_get(obj, name), name)
     motor = _rows(_get(obj, "motor"), "motor", len(seq), single)
     sensor = _rows(_get(obj, "sensor"), "sensor", len(seq), single)
-    return seq, t, motor, sensor, obj.get("motor_kind", "")
+    return seq, t, motor, sensor, obj.get("motor_kind", ""), obj.get("change_channels")
 
 
 def truth_fields(payload: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -33,6 +33,7 @@ FIELDS: dict[str, list[tuple[str, int, int, bool]]] = {
         ("sensor_dim", 5, _D.TYPE_UINT32, False),
         ("sensor", 6, _D.TYPE_DOUBLE, True),  # row-major (n, sensor_dim)
         ("motor_kind", 7, _D.TYPE_STRING, False),  # "position" | "command" | "" (unsaid)
+        ("change_channels", 8, _D.TYPE_SFIXED64, True),  # rate channels (empty: unsaid)
     ],
     "TruthBatch": [
         ("seq", 1, _D.TYPE_SFIXED64, True),

@@ -192,6 +192,28 @@ def test_malformed_protobuf_and_encodings() -> None:
 
 @pytest.mark.parametrize("enc", [wire.JSON_ENCODING, wire.SAMPLES_PROTOBUF])
 @pytest.mark.parametrize("n", [1, 4])
+def test_change_channels_are_declared_round_trip_and_are_checked(enc, n):
+    """A publisher may say which sensor channels are rates a command accelerates; saying
+    nothing is (); a channel the sensor does not have, a repeat or junk is one error."""
+    import dataclasses
+
+    b = dataclasses.replace(_batch(n), change_channels=(1,))
+    assert wire.decode_samples(wire.encode_samples(b, enc), enc).change_channels == (1,)
+    assert wire.decode_samples(wire.encode_samples(_batch(n), enc), enc).change_channels == ()
+    for bad in ((5,), (1, 1)):
+        wrong = dataclasses.replace(_batch(n), change_channels=bad)
+        with pytest.raises(ValueError, match="change_channels"):
+            wire.decode_samples(wire.encode_samples(wrong, enc), enc)
+    base = b'{"seq": 1, "t": 0, "motor": [1], "sensor": [2, 3], "change_channels": X}'
+    unsaid = wire.decode_samples(base.replace(b"X", b"null"), wire.JSON_ENCODING)
+    assert unsaid.change_channels == ()
+    for junk in (b"1", b'["1"]', b"[true]", b"[-1]", b"[0.5]"):
+        with pytest.raises(ValueError, match="change_channels"):
+            wire.decode_samples(base.replace(b"X", junk), wire.JSON_ENCODING)
+
+
+@pytest.mark.parametrize("enc", [wire.JSON_ENCODING, wire.SAMPLES_PROTOBUF])
+@pytest.mark.parametrize("n", [1, 4])
 def test_motor_kind_is_declared_round_trips_and_is_checked(enc, n):
     """A publisher may say what its motor channel is; saying nothing stays ""; anything
     else is one clear error."""
