@@ -42,7 +42,7 @@ eval: $(STAMP)
 	for s in translate1 translate2 translate2-far translate5-appear translate5-return; do \
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --no-baseline; done
 	$(VENV)/bin/hsmc eval --scenario translate5 --steps 20000 --passes 3 --seeds 0-4 --no-baseline
-	for s in arm rooms pendulum; do \
+	for s in arm rooms pendulum car; do \
 		$(VENV)/bin/hsmc eval --scenario $$s --seeds 0-4 --baseline paper,hmm; done
 
 recordings/demo.mcap: | $(STAMP)
