@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .em_kernels import loo_kernel
 from .recursion import backward, forward
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
@@ -187,14 +188,19 @@ class _Index:
             self.pair_cell = np.zeros(m, dtype=np.int64)
             self.pair_cell[self.pair] = prev * n_states + cur
 
-    def pooled_factor(self, pair_sum: np.ndarray, back: np.ndarray, nb_prior: float):
-        """Back-off (T, k) through the neighbours' pooled rows. Transition t sits in row
-        prev[t], which is not its own neighbour, so pooling needs no leave-one-out."""
+    def pooled_counts(self, pair_sum: np.ndarray) -> np.ndarray:
+        """(R, P, k) the window's soft counts pooled over each row's neighbours. Transition
+        t sits in row prev[t], which is not its own neighbour, so pooling needs no
+        leave-one-out."""
         p, k = self.n_states, pair_sum.shape[1]
         r = p * self.commands
         counts = np.zeros((r * p, k))
         counts[self.pair_cell] = pair_sum
-        pooled = _pooled(counts.reshape(r, p, k), self.nb, self.commands)
+        return _pooled(counts.reshape(r, p, k), self.nb, self.commands)
+
+    def pooled_factor(self, pair_sum: np.ndarray, back: np.ndarray, nb_prior: float):
+        """Back-off (T, k) through the neighbours' pooled rows."""
+        pooled = self.pooled_counts(pair_sum)
         return ((pooled[self.prev, self.cur] + nb_prior * back)
                 / (pooled.sum(axis=1)[self.prev] + nb_prior))
 
@@ -212,17 +218,29 @@ def _shared(pair_sum, rows, stay_resp, ix: _Index, back, prior: float) -> np.nda
 
 
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
-                trans_prior, entry_prior, index: _Index | None = None, nb_prior: float = 2.0):
+                trans_prior, entry_prior, index: _Index | None = None, nb_prior: float = 2.0,
+                compiled: bool = True):
     """Stay/switch factors of each transition under models estimated from all the
     OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
     transition only if the rest of its data predicts it, which also makes the
-    log-likelihood an honest score for choosing the number of contexts."""
+    log-likelihood an honest score for choosing the number of contexts. ``compiled``:
+    the one-pass kernel of :mod:`hsmc.core.em_kernels` (same bits); False runs the numpy
+    expression below, its reference."""
     ix = index or _Index(prev, cur, n_states)
     cur = ix.cur
     glob = ix.glob
     pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
     rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
     occ = ix.by_state @ occ_resp  # (P, k)
+    if compiled and len(cur):
+        w = np.asarray(weights, dtype=float)
+        got = loo_kernel(ix.pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob,
+                         entry_prior=entry_prior, commands=ix.commands,
+                         pooled=ix.pooled_counts(pair_sum) if ix.nb is not None else None,
+                         nb_prior=nb_prior, trans_prior=trans_prior, switch=switch,
+                         w=w / w.sum())
+        if got is not None:
+            return got
     occ_tot = occ.sum(0)
     n_ij = pair_sum[ix.pair] - stay_resp  # (T, k)
     n_i = rows[prev] - stay_resp
