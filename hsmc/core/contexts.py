@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .em_kernels import loo_kernel
+from .em_kernels import COMPILED, loo_kernel, normalize_and_share, scatter_rows
 from .recursion import backward, forward
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
@@ -229,18 +229,22 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     ix = index or _Index(prev, cur, n_states)
     cur = ix.cur
     glob = ix.glob
-    pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
-    rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
-    occ = ix.by_state @ occ_resp  # (P, k)
-    if compiled and len(cur):
+    compiled = compiled and COMPILED and len(cur) > 0
+    if compiled:  # the same sums in the same order as the sparse products, one pass each
+        pair_sum = scatter_rows(ix.pair, stay_resp, ix.by_pair.shape[0])
+        rows = scatter_rows(prev, stay_resp, ix.by_prev.shape[0])
+        occ = scatter_rows(cur, occ_resp, ix.by_state.shape[0])
+    else:
+        pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
+        rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
+        occ = ix.by_state @ occ_resp  # (P, k)
+    if compiled:
         w = np.asarray(weights, dtype=float)
-        got = loo_kernel(ix.pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob,
+        return loo_kernel(ix.pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob,
                          entry_prior=entry_prior, commands=ix.commands,
                          pooled=ix.pooled_counts(pair_sum) if ix.nb is not None else None,
                          nb_prior=nb_prior, trans_prior=trans_prior, switch=switch,
                          w=w / w.sum())
-        if got is not None:
-            return got
     occ_tot = occ.sum(0)
     n_ij = pair_sum[ix.pair] - stay_resp  # (T, k)
     n_i = rows[prev] - stay_resp
@@ -268,13 +272,16 @@ def posteriors(models: ContextModels, prev: np.ndarray, cur: np.ndarray, alpha0=
     return smooth(*models.factors(prev, cur), alpha0)
 
 
-def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None):
-    """Forward-backward over given factors: posteriors, stay shares, log-likelihood."""
+def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None, compiled: bool = True):
+    """Forward-backward over given factors: posteriors, stay shares, log-likelihood.
+    ``compiled``: the normalization and shares in one pass (same bits)."""
     k = stay.shape[1]
     a0 = np.full(k, 1.0 / k) if alpha0 is None else alpha0
     alpha, logz = forward(stay, sw, a0)
     beta = backward(stay, sw)
     gamma = alpha * beta
+    if compiled and COMPILED and len(gamma):
+        return gamma, normalize_and_share(gamma, alpha, a0, stay, sw), float(logz.sum())
     gamma /= gamma.sum(axis=1, keepdims=True)
     prior = np.vstack([a0[None, :], alpha[:-1]])
     s_part = stay * prior

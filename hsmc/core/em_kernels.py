@@ -1,11 +1,13 @@
-"""A compiled leave-one-out E-step factor: the inner loop of every EM fit of a job.
+"""Compiled pieces of the E-step: the inner loops of every EM fit of a re-clustering job.
 
 :func:`hsmc.core.contexts.loo_factors` forms each transition's stay and switch factors
 from the window's soft counts with every count of the transition itself taken out. In
 numpy that is about twenty (T, k) temporaries per EM iteration (gathers of the pair,
 row and occupancy counts, then the back-off chain), and it was the largest single cost of
 a re-clustering job (``make profile``). Here one pass over the transitions reads the
-gathered counts in place and writes the two factors.
+gathered counts in place and writes the two factors; a second kernel finishes the
+forward-backward smoothing (posterior normalization and the within-context shares) in one
+pass instead of five.
 
 Bits: every element gets the same floating-point operations in the same order as the
 numpy expression it replaces (no reductions happen here: the per-row sums are computed
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["loo_kernel", "COMPILED"]
+__all__ = ["loo_kernel", "normalize_and_share", "scatter_rows", "COMPILED"]
 
 
 def _compiled():
@@ -62,22 +64,58 @@ def _compiled():
                 out_stay[t, c] = keep * trans
                 out_sw[t, c] = sw_w[c] * entry_j
 
-    return loo
+    @njit(cache=True, nogil=True)
+    def shares(gamma, gsum, alpha, a0, stay, sw, share):  # pragma: no cover - compiled
+        n, k = gamma.shape
+        for t in range(n):
+            for c in range(k):
+                gamma[t, c] = gamma[t, c] / gsum[t]
+                before = a0[c] if t == 0 else alpha[t - 1, c]
+                s_part = stay[t, c] * before
+                denom = s_part + sw[t, c]
+                share[t, c] = s_part / denom if denom > 0 else 0.0
+
+    @njit(cache=True, nogil=True)
+    def scatter(idx, vals, out):  # pragma: no cover - compiled
+        for t in range(len(idx)):
+            i = idx[t]
+            for c in range(vals.shape[1]):
+                out[i, c] += vals[t, c]
+
+    return loo, shares, scatter
 
 
-_LOO = _compiled()
+_LOO, _SHARES, _SCATTER = _compiled() or (None, None, None)
 COMPILED = _LOO is not None
+
+
+def scatter_rows(idx: np.ndarray, vals: np.ndarray, n_rows: int) -> np.ndarray:
+    """(n_rows, k) sums of the rows of ``vals`` (T, k) grouped by ``idx`` (T,), added in
+    transition order: the same bits as the sparse indicator product it replaces (whose
+    rows hold their transitions in that order), without the product's overhead."""
+    out = np.zeros((n_rows, vals.shape[1]))
+    _SCATTER(idx, np.ascontiguousarray(vals, dtype=float), out)
+    return out
+
+
+def normalize_and_share(gamma: np.ndarray, alpha: np.ndarray, a0: np.ndarray,
+                        stay: np.ndarray, sw: np.ndarray) -> np.ndarray:
+    """In place: ``gamma`` rows normalized (by numpy's own row sums); returns each
+    transition's within-context share of its posterior mass."""
+    gsum = gamma.sum(axis=1)
+    share = np.empty_like(gamma)
+    c = np.ascontiguousarray
+    _SHARES(gamma, gsum, c(alpha), c(a0, dtype=float), c(stay), c(sw), share)
+    return share
 
 
 def loo_kernel(pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob, *,
                entry_prior: float, commands: int, pooled: np.ndarray | None,
                nb_prior: float, trans_prior: float, switch: float,
-               w: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Stay and switch factors (T, k) in one compiled pass, or None when numba is missing
-    (the caller then runs the numpy expression). ``pooled``: the neighbours' pooled counts
+               w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stay and switch factors (T, k) in one compiled pass (callers check ``COMPILED``
+    and otherwise run the numpy expression). ``pooled``: the neighbours' pooled counts
     (R, P, k), or None without neighbours. ``w``: the normalized switch weights."""
-    if _LOO is None:  # pragma: no cover - numba is a declared dependency
-        return None
     n, k = stay_resp.shape
     c = np.ascontiguousarray
     stay_resp, occ_resp = c(stay_resp, dtype=float), c(occ_resp, dtype=float)

@@ -26,3 +26,19 @@ def test_compiled_loo_factors_equal_numpy(commands, with_nbrs):
     slow = loo_factors(prev, cur, resp * share, resp, p, compiled=False, **kw)
     for a, b in zip(fast, slow, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("k", [1, 3, 9])
+def test_compiled_smoothing_equals_numpy(k):
+    from hsmc.core.contexts import smooth
+
+    rng = np.random.default_rng(k)
+    n = 3000
+    stay = rng.random((n, k)) * 0.9
+    sw = rng.random((n, k)) * 0.01
+    stay[5] = 0.0  # a transition only a switch explains: its within-context share is 0
+    a0 = rng.dirichlet(np.ones(k))
+    fast = smooth(stay, sw, a0, compiled=True)
+    slow = smooth(stay, sw, a0, compiled=False)
+    for a, b in zip(fast, slow, strict=True):
+        np.testing.assert_array_equal(a, b)
