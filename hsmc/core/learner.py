@@ -409,10 +409,15 @@ class Learner:
             if cid not in sigs:
                 continue
             if cid in new or cid not in before:  # the first look at this context
-                old = self.memory.recall(sigs[cid], scale, width)
-                if old is not None:
+                found = self.memory.take(sigs[cid], scale, width)
+                if found is not None:
+                    old, kept = found
                     table.ids[j] = old
-                    sigs[old] = sigs.pop(cid)
+                    seen = sigs.pop(cid)
+                    # seen again for a moment (a few hundred transitions), it keeps the
+                    # likeness it was remembered by until its new data outweighs it: else,
+                    # leaving again before it grows, it would be too light to remember
+                    sigs[old] = seen if seen.mass >= kept.mass else kept
                     back.append(old)
                     if cid not in new:  # a kept id gives way to the old one: say so
                         retired.append(cid)

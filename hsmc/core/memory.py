@@ -68,15 +68,21 @@ class ContextMemory:
     def recall(self, sig: Signature, scale: np.ndarray, width: float) -> int | None:
         """The remembered id most similar to ``sig`` (removed from memory), if any is
         similar enough."""
+        found = self.take(sig, scale, width)
+        return None if found is None else found[0]
+
+    def take(self, sig: Signature, scale: np.ndarray,
+             width: float) -> tuple[int, Signature] | None:
+        """As :meth:`recall`, with the signature the id was remembered by."""
         if not self.ids:
             return None
         sims = [similarity(sig, s, scale, width) for s in self.sigs]
         best = int(np.argmax(sims))
         if sims[best] < self.threshold:
             return None
-        cid = self.ids[best]
+        cid, kept = self.ids[best], self.sigs[best]
         del self.ids[best], self.sigs[best]
-        return cid
+        return cid, kept
 
     def state_dict(self) -> dict[str, np.ndarray]:
         m = len(self.ids)
