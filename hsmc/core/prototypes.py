@@ -6,9 +6,10 @@ capped count, so prototypes keep tracking slow drift). The vocabulary follows th
 a sample far from every prototype (``novelty`` times the warm-up's typical distance) is a
 region never seen before, and the least-used prototype (decayed win counts) moves there,
 so a wall that appears later gets states of its own instead of borrowing its
-neighbours'. The feature scale is a decayed mean and variance, so it follows recent
-data rather than all of history. Updates are applied only at fixed global sample
-indices (every ``block`` samples), so a sample's state never depends on how the caller
+neighbours'. The feature scale is a decayed mean and spread of winsorized samples
+(:mod:`hsmc.core.scaling`), so it follows recent data rather than all of history, and a
+spike or a rare flag costs a bounded number of spreads. Updates are applied only at fixed
+global sample indices (every ``block`` samples), so a sample's state never depends on how the caller
 batched the stream.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 from scipy.cluster.vq import kmeans2
 
 from .kernels import block_update
+from .scaling import CLIP, FeatureScale
 
 __all__ = ["Prototypes", "nearest"]
 
@@ -43,7 +45,7 @@ class Prototypes:
 
     def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0,
                  novelty: float = 6.0, decay: float = 0.99, max_new: int = 4,
-                 scale_decay: float = 1.0) -> None:
+                 scale_decay: float = 1.0, clip: float = CLIP) -> None:
         self.n = int(n)
         self.count_cap = float(count_cap)
         self.seed = int(seed)
@@ -56,11 +58,9 @@ class Prototypes:
         self.moved = 0  # prototypes moved to novel regions so far
         self.centers: np.ndarray | None = None  # (n, d) raw coordinates
         self.counts = np.zeros(self.n)
+        self.stats = FeatureScale(self.scale_decay, clip)  # winsorizes every sample first
         self.mean: np.ndarray | None = None
         self.scale: np.ndarray | None = None
-        self._stat_n = 0.0
-        self._stat_sum: np.ndarray | None = None
-        self._stat_sq: np.ndarray | None = None
         self._scaled: np.ndarray | None = None
         self._sq: np.ndarray | None = None
 
@@ -70,9 +70,7 @@ class Prototypes:
 
     def fit_warmup(self, x: np.ndarray) -> None:
         """Seed the scale and the prototypes from the warm-up samples."""
-        self._stat_n = float(len(x))
-        self._stat_sum = x.sum(0)
-        self._stat_sq = (x * x).sum(0)
+        x = self.stats.fit(x)
         self._refresh_scale()
         z = (x - self.mean) / self.scale
         k = min(self.n, len(np.unique(z, axis=0)))
@@ -89,17 +87,15 @@ class Prototypes:
         self.typical = float(np.median(np.sqrt(((z - cent[lab]) ** 2).sum(1)))) or 1e-6
 
     def _refresh_scale(self) -> None:
-        mean = self._stat_sum / self._stat_n
-        var = self._stat_sq / self._stat_n - mean * mean
-        self.mean = mean
-        self.scale = np.sqrt(np.maximum(var, 1e-12))
+        self.mean, self.scale = self.stats.mean, self.stats.scale
         if self.centers is not None:
             self._scaled = (self.centers - self.mean) / self.scale
             self._sq = (self._scaled * self._scaled).sum(1)
 
     def classify(self, x: np.ndarray) -> np.ndarray:
         """Nearest prototype of each raw sample, with the current scale."""
-        return nearest((x - self.mean) / self.scale, self._scaled, self._sq)
+        return nearest((self.stats.winsorize(x) - self.mean) / self.scale, self._scaled,
+                       self._sq)
 
     def neighbours(self, m: int) -> np.ndarray:
         """(n, m) the m nearest other prototypes of each, in scaled coordinates (ties by
@@ -114,7 +110,9 @@ class Prototypes:
         """Apply one block of mini-batch k-means updates, move prototypes to novel
         regions, and refresh the scale. Returns {moved prototype: the prototype nearest
         its old place}, so past occurrences of a moved state can be given to the state
-        that now covers that place."""
+        that now covers that place. The samples are winsorized at the block's scale, as
+        :meth:`classify` saw them."""
+        raw, x = x, self.stats.winsorize(x)
         self.counts, self.usage = self.counts.copy(), self.usage.copy()  # new arrays
         limit = self.novelty * self.typical
         m, calm = block_update(np.ascontiguousarray(x, dtype=float), states, self.centers,
@@ -122,10 +120,7 @@ class Prototypes:
                                self.scale, self._scaled, limit * limit if self.novelty > 0
                                else 0.0)
         moved = {} if calm else self._grow(x, states, m > 0)
-        g = self.scale_decay
-        self._stat_n = g * self._stat_n + len(x)
-        self._stat_sum = g * self._stat_sum + x.sum(0)
-        self._stat_sq = g * self._stat_sq + (x * x).sum(0)
+        self.stats.update(raw, x)
         self._refresh_scale()
         return moved
 
@@ -167,7 +162,7 @@ class Prototypes:
             "centers": self.centers,
             "counts": self.counts,
             "usage": self.usage,
-            "stat": np.concatenate([[self._stat_n], self._stat_sum, self._stat_sq]),
+            **self.stats.state(),  # stat, stat_kept, stat_raw
             "growth": np.array([self.typical, self.moved], dtype=float),
         }
 
@@ -177,7 +172,5 @@ class Prototypes:
         self.usage = np.array(d["usage"], dtype=float)
         self.typical, moved = (float(v) for v in np.asarray(d["growth"], dtype=float))
         self.moved = int(moved)
-        stat = np.asarray(d["stat"], dtype=float)
-        dim = (len(stat) - 1) // 2
-        self._stat_n, self._stat_sum, self._stat_sq = stat[0], stat[1 : 1 + dim], stat[1 + dim :]
+        self.stats.load(d)
         self._refresh_scale()

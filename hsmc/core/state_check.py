@@ -305,10 +305,19 @@ def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -
     for k in ("counts", "usage"):
         _range(f"{prefix}.{k}", _arr(state, f"{prefix}.{k}", "f", 1, (n,)), 0, float(MAX_COUNT))
     stat = _arr(state, f"{prefix}.stat", "f", 1, (2 * d + 1,))
+    moments = [("stat", stat[0], stat[1 : 1 + d], stat[1 + d :])]
+    if f"{prefix}.stat_raw" in state:  # the robust scale's (scaling.py); optional together
+        raw = _arr(state, f"{prefix}.stat_raw", "f", 1, (2 * d + 1,))
+        kept = _arr(state, f"{prefix}.stat_kept", "f", 1, (3 * d,)).reshape(3, d)
+        if raw[0] != stat[0] or (kept[0] > stat[0] * (1 + 1e-9)).any():
+            _fail(f"{prefix}.stat_kept", f"counts inconsistent with {prefix}.stat")
+        moments += [("stat_raw", raw[0], raw[1 : 1 + d], raw[1 + d :])]
+        moments += [("stat_kept", np.maximum(kept[0], 1e-300), kept[1], kept[2])]
+    for key, cnt, tot, sq in moments:
+        if not (np.asarray(cnt) > 0).all() or (key != "stat_kept" and not cnt >= 1) or (
+                sq < 0).any() or (sq / cnt - (tot / cnt) ** 2 < -1e-6 * (1 + sq / cnt)).any():
+            _fail(f"{prefix}.{key}", "not a count, sums and sums of squares of samples")
     cnt, tot, sq = stat[0], stat[1 : 1 + d], stat[1 + d :]
-    if not cnt >= 1 or (sq < 0).any() or (sq / cnt - (tot / cnt) ** 2 < -1e-6 * (
-            1 + sq / cnt)).any():
-        _fail(f"{prefix}.stat", "not a count, sums and sums of squares of samples")
     mean = tot / cnt
     std = np.sqrt(np.maximum(sq / cnt - mean * mean, 0.0))
     if (np.abs(c - mean) > 1e4 * np.maximum(std, 1e-6)).any():
