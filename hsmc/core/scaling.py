@@ -53,10 +53,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FeatureScale", "CLIP", "SHRINK"]
+__all__ = ["FeatureScale", "CLIP", "SHRINK", "BURST"]
 
 CLIP = 5.0  # spreads from the mean at which a sample is winsorized
 SHRINK = 32.0  # the spread is at least the plain standard deviation / SHRINK
+BURST = 0.1  # a larger share of one block clipped in a dimension: its level moved
 
 
 class FeatureScale:
@@ -82,11 +83,20 @@ class FeatureScale:
 
     @staticmethod
     def _moments(x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This block's sums: winsorized (2, d), kept (3, d: count, sums, squares), raw
+        (2, d). A dimension with more than ``BURST`` of the block clipped is not spiking,
+        its level moved (a farther wall, a contact held): its samples count as they came,
+        so the window follows within a few blocks instead of clipping the new level."""
+        if z is not x:
+            k = z == x  # not clipped (a sample exactly at a limit counts as kept)
+            moved = k.mean(0) < 1.0 - BURST
+            if moved.any():
+                k[:, moved] = True
+                z = np.where(moved, x, z)
         zs, zq = z.sum(0), (z * z).sum(0)
         if z is x:  # nothing clipped: one set of sums serves all three
             return np.stack([zs, zq]), np.stack([np.full(x.shape[1], float(len(x))), zs, zq]), \
                 np.stack([zs, zq])
-        k = z == x  # not clipped (a sample exactly at a limit counts as kept)
         xk = np.where(k, x, 0.0)
         kept = np.stack([k.sum(0).astype(float), xk.sum(0), (xk * xk).sum(0)])
         return np.stack([zs, zq]), kept, np.stack([x.sum(0), (x * x).sum(0)])
