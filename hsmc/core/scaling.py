@@ -18,9 +18,14 @@ bounds it. Every sample is *winsorized* per dimension to ``mean ± clip * spread
 scale of the last block boundary) before anything else sees it — the nearest-prototype
 test, the prototype updates, the novelty test and the statistics:
 
-* the **mean** is the decayed mean of the winsorized samples, so a channel whose level
-  really moves (a wall that appears farther away) drags its clipped samples' edge after
-  it and the window follows within a few blocks;
+* the **mean** is the decayed mean of the winsorized samples. Spikes are sparse; a level
+  that really moves (a wall that appears farther away, a flag held on) fills the blocks
+  it comes in: a dimension with more than ``BURST`` = 10 % of a block clipped counts that
+  block's samples as they came, so the window follows a new level within a few blocks
+  instead of clipping it (a 4 % share of i.i.d. spikes puts more than 10 of 100 samples of
+  a block out once in 500 blocks). A new region that fills less of a block (a farther
+  wall seen only at the wide angles) is clipped until the window has widened, a few
+  thousand samples;
 * the **spread** is the decayed standard deviation of the samples that were *not* clipped
   (a clipped sample says only "far", not how far, so it does not widen the spread: with
   winsorized squares a share p of far samples would inflate the spread by

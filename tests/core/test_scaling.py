@@ -104,3 +104,28 @@ def test_prototypes_snapshot_carries_both_moments_and_old_snapshots_load():
     r = Prototypes(12, seed=0, scale_decay=G)
     r.load_state(old)
     assert np.isfinite(r.scale).all() and r.classify(x[:10]).shape == (10,)
+
+
+def test_a_level_that_moves_is_followed_not_clipped():
+    """A channel that jumps 20 spreads (a farther wall) fills whole blocks: they count as
+    they came, so within a few blocks the new level is inside the limits again."""
+    rng = np.random.default_rng(5)
+    x = np.vstack([rng.normal(0, 1, (5000, 1)), rng.normal(20, 1, (3000, 1))])
+    f = FeatureScale(G)
+    f.fit(x[:1000])
+    late = []
+    for i, b in enumerate(blocks(x[1000:])):
+        z = f.winsorize(b)
+        if i >= 40:  # blocks of the new level
+            late.append(float((z != b).mean()))
+        f.update(b, z)
+    assert late[0] > 0.5  # the first block of the new level is clipped
+    assert max(late[5:]) == 0.0  # five blocks later none is
+
+
+def test_iid_spikes_are_not_taken_for_a_level():
+    rng = np.random.default_rng(6)
+    x = rng.normal(0, 1, (30000, 1))
+    x[rng.random(30000) < 0.02, 0] = 100.0  # 2 %: a block has more than 10 once in 4 000
+    f = run(x)
+    assert f.scale[0] < 1.1  # the plain spread: 14
