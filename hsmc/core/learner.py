@@ -303,7 +303,8 @@ class Learner:
         steady = self._steady(len(states), recent)
         future = self.executor.submit(recluster, states, self.config.n_prototypes,
                                       self.config, k_hint, prev_models, nbrs, recent, steady)
-        delay = min(self.config.apply_delay, max(self.n_transitions // 4, 1))
+        cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
+        delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,

@@ -53,6 +53,14 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
         "(no GIL contention, but results cross a process boundary; may help with more cores) "
         "or inline. Estimates are identical.",
     )
+    g.add_argument(
+        "--recluster-workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="re-clustering jobs run at once, shared by all agents (threads or processes; "
+        "default 1). Estimates are identical.",
+    )
 
 
 def learner_config(items: list[str]) -> Any:
@@ -107,13 +115,15 @@ class LearnerPool:
     using the executor changes speed, never estimates.
     """
 
-    def __init__(self, config: Any, recluster: str = "thread") -> None:
+    def __init__(self, config: Any, recluster: str = "thread", workers: int = 1) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"--recluster-workers must be an integer >= 1, got {workers!r}")
         self.config = config
         self.executor: Any = None
         if recluster == "thread":
             import sys
 
-            self.executor = ThreadPoolExecutor(1, thread_name_prefix="recluster")
+            self.executor = ThreadPoolExecutor(workers, thread_name_prefix="recluster")
             # A re-clustering thread keeps the GIL for up to the switch interval (5 ms by
             # default) each time it gets it; a short interval bounds the wait of the
             # receive path to a fraction of a millisecond at a small cost to the job.
@@ -123,7 +133,8 @@ class LearnerPool:
 
             # forkserver: never fork a process holding zenoh's runtime threads
             ctx = multiprocessing.get_context("forkserver")
-            self.executor = ProcessPoolExecutor(1, mp_context=ctx, initializer=_worker_init)
+            self.executor = ProcessPoolExecutor(workers, mp_context=ctx,
+                                                initializer=_worker_init)
             self.executor.submit(_warm).result(timeout=120)  # start it before any sample
 
     def new(self, agent: str = "") -> Learner:

@@ -104,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
     if not getattr(args, "verbose", 0):  # keep the progress line readable
         logging.getLogger("hsmc").setLevel(logging.WARNING)
     try:
-        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
+        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster,
+                           workers=args.recluster_workers)
     except ValueError as exc:
         print(f"hsmc demo: {exc}", file=sys.stderr)
         return 2

@@ -171,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
         print("hsmc learn: --max-agents must be >= 1", file=sys.stderr)
         return 2
     try:
-        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster)
+        pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster,
+                           workers=args.recluster_workers)
     except ValueError as exc:
         print(f"hsmc learn: {exc}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ from typing import Any
 from .. import wire
 from ..events import ERROR
 from .checkpoint import Checkpointer, load_checkpoint
+from .coalesce import job_running, process_many
 from .processor import MAX_SEQ_JUMP, AgentProcessor, Agents
 from .zconfig import StopFlag
 
@@ -36,6 +37,10 @@ LINGER_SECONDS = 0.3  # before closing publishers, for queued messages to leave
 DRAIN_SECONDS = 1.5  # at shutdown, queued messages are still learned for at most this long
 CHECKPOINT_BUDGET = 0.05  # seconds of snapshot writing per pass of the receive loop
 SHUTDOWN_CHECKPOINT_BUDGET = 3.0  # seconds of snapshot writing at shutdown (Ctrl-C <= 5 s)
+PASS_MESSAGES = 4096  # queued messages taken per pass of the loop (grouped per agent)
+HOLD_MESSAGES = 4096  # an agent waiting for its re-clustering holds at most this many ...
+HOLD_BYTES = 64 * 1024 * 1024  # ... and all waiting agents this many payload bytes
+HELD_POLL = 0.002  # seconds between looks at the jobs of waiting agents
 
 
 def agent_of(key: str, suffix: str) -> str:
@@ -81,6 +86,9 @@ class LearnerService:
         self.failed: set[str] = set()  # agents whose learner raised unexpectedly
         self._q: queue.Queue[tuple[str, str, bytes, str]] = queue.Queue(maxsize=queue_size)
         self._drops: dict[str, int] = {}
+        # agent -> its messages, in order, held while it waits for its re-clustering job
+        self._held: dict[str, list[tuple[str, str, bytes, str]]] = {}
+        self._held_bytes = 0
         self._drops_lock = threading.Lock()
         self._qbytes = 0  # payload bytes queued, guarded by _drops_lock
         self._pubs: dict[str, tuple[Any, Any, Any]] = {}  # agent -> (estimates, events, token)
@@ -293,12 +301,82 @@ class LearnerService:
             self.failed.add(agent)
             self._publish_events(agent, [{"kind": ERROR, "agent": agent, "reason": repr(exc)}])
             return 0
+        return self._publish(agent, res)
+
+    def _publish(self, agent: str, res: Any) -> int:
+        """A message's estimates and events out; returns the samples it learned."""
         if res.batch is not None:
             for part in res.parts or [res.payload]:
                 self._pubs[agent][0].put(part, encoding=res.encoding)
         if res.events:
             self._publish_events(agent, res.events)
         return 0 if res.batch is None else len(res.batch)
+
+    # -- many messages at once: groups per agent, agents waiting for their job ------------
+    def serve(self, items: list[tuple[str, str, bytes, str]], wait: bool = False) -> int:
+        """Handle messages taken from the queue; returns the samples learned. Consecutive
+        sample messages of an agent are learned as one group (:mod:`.coalesce`: same
+        estimates, one ``learn_many``); an agent that would wait for its re-clustering job
+        holds its messages, in order, until the job is done (``wait=False``), so that the
+        other agents go on. Each agent's messages keep their order."""
+        groups: dict[str, list[tuple[str, str, bytes, str]]] = {}
+        n = 0
+        for item in items:
+            kind, key, _, encoding = item
+            agent = agent_of(key, kind)
+            if agent in self._held:
+                self._hold(agent, [item])
+                continue
+            if (kind == "samples" and not encoding.startswith(OVERSIZE)
+                    and agent in self._pubs and agent in self.processors
+                    and agent not in self.failed):
+                groups.setdefault(agent, []).append(item)
+                continue
+            if agent in groups:  # its earlier samples first
+                n += self._learn_group(agent, groups.pop(agent), wait)
+                if agent in self._held:
+                    self._hold(agent, [item])
+                    continue
+            n += self.handle(*item)
+        for agent, group in groups.items():
+            n += self._learn_group(agent, group, wait)
+        return n
+
+    def _learn_group(self, agent: str, items: list[tuple[str, str, bytes, str]],
+                     wait: bool) -> int:
+        proc = self.processors[agent]
+        self.last_message = time.monotonic()
+        try:
+            results, done = process_many(proc, [(it[2], it[3]) for it in items], wait)
+        except Exception as exc:  # a bug, not bad input: isolate this agent, keep serving
+            log.exception("agent %s: learner failed; its input is dropped from now on", agent)
+            self.failed.add(agent)
+            self._publish_events(agent, [{"kind": ERROR, "agent": agent, "reason": repr(exc)},
+                                         proc.report_dropped(len(items))])
+            return 0
+        n = sum(self._publish(agent, r) for r in results)
+        if done < len(items):
+            self._hold(agent, items[done:])
+        return n
+
+    def _hold(self, agent: str, items: list[tuple[str, str, bytes, str]]) -> None:
+        """Keep an agent's messages until its job is done; past the bounds, wait for it
+        (the agent's own stall, as without holding)."""
+        held = self._held.setdefault(agent, [])
+        held.extend(items)
+        self._held_bytes += sum(len(it[2]) for it in items)
+        if len(held) > HOLD_MESSAGES or self._held_bytes > HOLD_BYTES:
+            self._release(agent, wait=True)
+
+    def _release(self, agent: str, wait: bool) -> int:
+        items = self._held.pop(agent)
+        self._held_bytes -= sum(len(it[2]) for it in items)
+        return self.serve(items, wait)
+
+    def _release_done(self) -> int:
+        """Serve the held messages of agents whose job has finished."""
+        return sum(self._release(a, False) for a in list(self._held)
+                   if not job_running(self.processors[a].learner))
 
     def _end_marker(self, agent: str, payload: bytes) -> None:
         """``hsmc/<agent>/end``: ``{"last_seq": N}`` from a publisher that has finished."""
@@ -385,9 +463,14 @@ class LearnerService:
         saving = False
         try:
             while not stop.is_set():
-                item = self._take(0.02)
+                if self._held:
+                    self._release_done()
+                item = self._take(HELD_POLL if self._held else 0.02)
                 if item is not None:
-                    self.handle(*item)
+                    items = [item]
+                    while len(items) < PASS_MESSAGES and (more := self._take(0)) is not None:
+                        items.append(more)
+                    self.serve(items)
                     self.last_message = time.monotonic()  # idle counts from its end
                 now = time.monotonic()
                 if now - t_tick >= 0.25 or item is None:  # housekeeping: cheap
@@ -406,7 +489,7 @@ class LearnerService:
                 if max_duration is not None and now - self.started >= max_duration:
                     break
                 if (idle_exit and self.last_message and now - self.last_message >= idle_exit
-                        and self._q.empty()):  # a slow learner with a backlog is not idle
+                        and self._q.empty() and not self._held):  # a backlog is not idle
                     self._ended = self.last_message  # the report's seconds exclude the wait
                     break
         finally:
@@ -419,11 +502,14 @@ class LearnerService:
         samples seen and not learned are reported per agent as ``unlearned`` (seq gap from
         the last learned sample to the highest seq seen)."""
         deadline = time.monotonic() + DRAIN_SECONDS
+        for agent in list(self._held):  # older than anything queued
+            if time.monotonic() < deadline:
+                self._release(agent, wait=True)
         while time.monotonic() < deadline:
             item = self._take(0)
             if item is None:
                 break
-            self.handle(*item)
+            self.serve([item], wait=True)
         left = self._count_unlearned()
         for s in self.sinks:
             try:
@@ -467,7 +553,10 @@ class LearnerService:
         (by seq, past the last learned one) as unlearned. Returns the messages."""
         left = 0
         top: dict[str, int] = {}
-        while (item := self._take(0)) is not None:
+        held = [it for items in self._held.values() for it in items]
+        self._held.clear()
+        self._held_bytes = 0
+        while (item := held.pop(0) if held else self._take(0)) is not None:
             kind, key, payload, encoding = item
             if kind != "samples":
                 continue

@@ -90,6 +90,7 @@ class AgentProcessor:
         self.dims: tuple[int, int] | None = None
         self.skip_until: int | None = None
         self.end_seq: int | None = None  # last seq announced by the publisher's end marker
+        self._at: int | None = None  # the sample count events report (see ``learned``)
 
     # -- state carried by checkpoints ---------------------------------------------------
     def stream_state(self) -> dict[str, Any]:
@@ -129,7 +130,8 @@ class AgentProcessor:
 
     # -- the step -----------------------------------------------------------------------
     def _event(self, kind: str, **fields: Any) -> dict[str, Any]:
-        ev = {"kind": kind, "agent": self.agent, "sample": int(self.learner.n_samples), **fields}
+        at = self._at if self._at is not None else int(self.learner.n_samples)
+        ev = {"kind": kind, "agent": self.agent, "sample": at, **fields}
         for s in self.sinks:
             s.on_event(self.agent, ev)
         return ev
@@ -154,6 +156,12 @@ class AgentProcessor:
         forward jump is a gap; a seq at or below the episode's first seq, or a forward jump
         beyond MAX_SEQ_JUMP, starts a new episode -- reported once, counting nothing lost."""
         pos, n = 0, len(seq)
+        last, start = self.last_seq, self.episode_start
+        if (n and last is not None and start is not None and int(seq[0]) == last + 1
+                and (n == 1 or int(seq[-1]) - int(seq[0]) == n - 1 and bool(
+                    (np.diff(seq) == 1).all()))):
+            self.last_seq = int(seq[-1])  # the common case, in order: nothing to report
+            return
         while pos < n:
             if self.last_seq is None or self.episode_start is None:
                 if self.last_seq is not None:  # resumed from an old checkpoint
@@ -219,23 +227,18 @@ class AgentProcessor:
         self._event(GAP, missing=lost, seq=end, tail=True)
         return lost
 
-    def process(self, payload: bytes, encoding: str) -> Result:
-        """Handle one sample message. Never raises on bad input: it becomes an event."""
-        try:
-            batch = wire.decode_samples(payload, encoding)
-            reply_enc = wire.reply_encoding(encoding, payload)
-        except ValueError as exc:
-            return Result(None, events=[self.reject(str(exc), len(payload))])
+    def accept(self, batch: SampleBatch) -> SampleBatch | str | None:
+        """The samples of a decoded message to learn (the replay of a resumed checkpoint
+        skipped; None if nothing is left), or why the message must be rejected (dimension
+        or motor-kind change; the caller rejects it)."""
         dims = (batch.motor.shape[1], batch.sensor.shape[1])
         if self.dims is not None and dims != self.dims:
-            reason = f"dimension change: motor/sensor {dims} after {self.dims}"
-            return Result(None, events=[self.reject(reason, len(payload))])
+            return f"dimension change: motor/sensor {dims} after {self.dims}"
         own = getattr(getattr(self.learner, "config", None), "motor", None)
         if batch.motor_kind and own is not None and batch.motor_kind != own:
-            reason = (f"motor_kind {batch.motor_kind!r}, but this agent's learner models the "
-                      f"motor as {own!r} (set by its first message or by --set motor=...); "
-                      "start a new agent id to change it")
-            return Result(None, events=[self.reject(reason, len(payload))])
+            return (f"motor_kind {batch.motor_kind!r}, but this agent's learner models the "
+                    f"motor as {own!r} (set by its first message or by --set motor=...); "
+                    "start a new agent id to change it")
         if self.skip_until is not None:
             # the replay of what the checkpoint holds is skipped; a seq below the episode's
             # start is a new episode, learned
@@ -245,16 +248,48 @@ class AgentProcessor:
             if not keep.all():
                 self.counters.skipped += int((~keep).sum())
                 if not keep.any():
-                    return Result(None)
+                    return None
                 batch = SampleBatch(
                     batch.seq[keep], batch.t[keep], batch.motor[keep], batch.sensor[keep]
                 )
             self.skip_until = None
+        return batch
+
+    def process(self, payload: bytes, encoding: str) -> Result:
+        """Handle one sample message. Never raises on bad input: it becomes an event."""
         try:
-            est = self.learner.learn_many(batch.motor, batch.sensor)
+            batch = wire.decode_samples(payload, encoding)
+            reply_enc = wire.reply_encoding(encoding, payload)
+        except ValueError as exc:
+            return Result(None, events=[self.reject(str(exc), len(payload))])
+        got = self.accept(batch)
+        if got is None:
+            return Result(None)
+        if isinstance(got, str):
+            return Result(None, events=[self.reject(got, len(payload))])
+        try:
+            est = self.learner.learn_many(got.motor, got.sensor)
         except ValueError as exc:  # the learner validates too and stays unchanged
             return Result(None, events=[self.reject(str(exc), len(payload))])
-        self.dims = dims
+        return self.learned(got, est, payload, encoding, reply_enc, self.learner.pop_events())
+
+    def learned(self, batch: SampleBatch, est: Any, payload: bytes, encoding: str,
+                reply_enc: str, learner_events: list[dict[str, Any]],
+                at_sample: int | None = None) -> Result:
+        """Bookkeeping, encoding and sinks for samples just learned; ``learner_events``
+        are the learner's events to report with this message; ``at_sample``, the
+        learner's sample count just after this message when it learned more since (a
+        group of messages in one call: the stream events then say what one call per
+        message would have said)."""
+        self._at = at_sample
+        try:
+            return self._learned(batch, est, payload, encoding, reply_enc, learner_events)
+        finally:
+            self._at = None
+
+    def _learned(self, batch: SampleBatch, est: Any, payload: bytes, encoding: str,
+                 reply_enc: str, learner_events: list[dict[str, Any]]) -> Result:
+        self.dims = (batch.motor.shape[1], batch.sensor.shape[1])
         events: list[dict[str, Any]] = []
         self._check_seq(batch.seq, events)
         self.counters.samples += len(batch)
@@ -264,7 +299,7 @@ class AgentProcessor:
             s.on_samples(self.agent, batch, payload, encoding)
             for sub, sub_est, out in parts:
                 s.on_estimates(self.agent, sub, sub_est, out, reply_enc)
-        for ev in self.learner.pop_events():
+        for ev in learner_events:
             ev = {**ev, "agent": self.agent}
             events.append(ev)
             for s in self.sinks:
