@@ -88,8 +88,12 @@ def _learn(proc: AgentProcessor, group: Group, out: list[Result]) -> None:
             for i, (batch, payload, enc, reply) in enumerate(group):
                 b = a + len(batch)
                 last = i == len(group) - 1
+                k = 0  # the learner's events up to this message's end are its own
+                while k < len(events) and (last or events[k].get("sample", n0 + n) <= n0 + b):
+                    k += 1
+                mine, events = events[:k], events[k:]
                 out.append(proc.learned(batch, rows_of(est, a, b, n), payload, enc, reply,
-                                        events if last else [], at_sample=n0 + b))
+                                        mine, at_sample=n0 + b))
                 a = b
             return
     for batch, payload, enc, reply in group:
