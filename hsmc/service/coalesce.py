@@ -18,6 +18,7 @@ group's estimates is what its own call would have returned (``tests/service``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +27,8 @@ import numpy as np
 from .. import wire
 from ..types import SampleBatch
 from .processor import AgentProcessor, Result
+
+GROUP_SAMPLES = 4096  # at most this many samples per call: the other agents wait meanwhile
 
 __all__ = ["job_running", "job_blocks", "apply_free", "rows_of", "process_many"]
 
@@ -60,6 +63,9 @@ def apply_free(learner: Any, n: int) -> bool:
 def rows_of(est: Any, a: int, b: int, n: int) -> Any:
     """Rows ``a:b`` of estimates of ``n`` samples (every per-sample array sliced, the
     context ids kept)."""
+    if dataclasses.is_dataclass(est):  # the learner's Estimate: built, not copied
+        return type(est)(**{k: v[a:b] if k != "context_ids" and isinstance(v, np.ndarray)
+                            and len(v) == n else v for k, v in vars(est).items()})
     out = copy.copy(est)
     for name, value in vars(est).items():
         if name != "context_ids" and isinstance(value, np.ndarray) and len(value) == n:
@@ -130,7 +136,8 @@ def process_many(proc: AgentProcessor, messages: Sequence[tuple[bytes, str]],
             flush()
             out.append(Result(None, events=[proc.reject(str(exc), len(payload))]))
             continue
-        if group and not apply_free(proc.learner, n + len(batch)):
+        if group and (n + len(batch) > GROUP_SAMPLES
+                      or not apply_free(proc.learner, n + len(batch))):
             flush()
         if not wait and job_blocks(proc.learner, n + len(batch)):
             flush()
