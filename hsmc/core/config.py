@@ -97,9 +97,9 @@ class LearnerConfig:
     apply_delay: int = _spec(2000, "transitions between a trigger and its partition taking "
                              "effect", Interval(Integral, 0, None))
     min_apply_delay: int = _spec(0, "floor on that delay early in a stream, where it is "
-                                 "n_transitions // 4 (at most apply_delay); a real-time stream "
-                                 "needs the job finished by then (hsmc learn sets it)",
-                                 Interval(Integral, 0, None))
+                                 "n_transitions // 4 (at most apply_delay): time for the job "
+                                 "of a real-time stream, e.g. 1000 at 1 kHz (later partitions "
+                                 "early on; README, Speed)", Interval(Integral, 0, None))
     k: int | None = _spec(None, "fixed number of level-1 contexts (null: chosen automatically)",
                           None, Interval(Integral, 1, None))
     k_max: int = _spec(16, "largest number of level-1 contexts considered",

@@ -5,6 +5,13 @@ copies the payload into a bounded queue (or counts a drop when the queue is full
 zenoh's routing never waits on learning. All learning, publishing, query answering and
 checkpointing happen on the thread calling ``run`` -- the learners are never shared between
 threads, and a stop request (SIGINT/SIGTERM) is handled between two batches.
+
+Each pass of the loop takes what is queued (up to ``PASS_MESSAGES``) and learns an agent's
+consecutive sample messages in one call (:mod:`.coalesce`; the estimates are those of one
+call per message): a service that falls behind catches up instead of falling further
+behind. An agent whose next samples would reach a re-clustering that is still running
+holds its messages until the job is done, so one agent's deadline does not stall the
+others (their jobs share the executor, ``--recluster-workers``).
 """
 
 from __future__ import annotations
