@@ -73,7 +73,7 @@ def _drain(recv: list, done: threading.Event, quiet: float = 3.0, limit: float =
 
 def fleet(n_agents: int = 100, rate: float = 100.0, seconds: float = 30.0,
           scenario: str = "translate5", sets: list[str] = (), recluster: str = "thread",
-          warmup: int = 1000, workers: int = 1) -> dict[str, Any]:
+          warmup: int = 1000, workers: int = 1, queue: int = 1024) -> dict[str, Any]:
     """Run the fleet once; latency percentiles over samples >= ``warmup`` of each agent."""
     import zenoh
 
@@ -86,7 +86,7 @@ def fleet(n_agents: int = 100, rate: float = 100.0, seconds: float = 30.0,
     ep = loopback.endpoint(loopback.free_port())
     flags = [f for item in sets for f in ("--set", item)]
     learner = _hsmc("learn", "-l", ep, "--no-multicast-scouting", "--recluster", recluster,
-                    "--recluster-workers", str(workers),
+                    "--recluster-workers", str(workers), "--queue", str(queue),
                     "--max-samples", str(n_agents * steps + WARM), *flags)
     sent = np.full((n_agents, steps), np.nan)
     recv: list[tuple[float, str, bytes, str]] = []
@@ -183,10 +183,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     p.add_argument("--recluster-workers", type=int, default=1, metavar="N",
                    help="the learner's re-clustering workers (shared by its agents)")
+    p.add_argument("--queue", type=int, default=1024, metavar="N",
+                   help="the learner's --queue (messages between zenoh and the learner)")
     p.add_argument("--json", action="store_true")
     a = p.parse_args(argv)
     r = fleet(a.agents, a.rate, a.seconds, a.scenario, a.sets, a.recluster,
-              workers=a.recluster_workers)
+              workers=a.recluster_workers, queue=a.queue)
     print(json.dumps(r) if a.json else describe(r))
     return 0
 
