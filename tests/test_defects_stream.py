@@ -283,3 +283,23 @@ def test_a_publisher_declares_its_motor_kind():
     assert "motor_kind 'position'" in res.events[0]["reason"]
     plain = agents.admit("wall1", _sample(0), J)
     assert plain.learner.config.motor == "position"
+
+
+def test_a_publisher_declares_its_change_channels():
+    """The first message's change_channels set the new agent's learner (with its motor
+    kind); other channels later are counted malformed with a reason; unsaid is fine."""
+    agents = Agents(lambda a: Learner(**SMALL))
+
+    def msg(seq, **said):
+        return json.dumps({"seq": seq, "t": 0.0, "motor": [0.1], "sensor": [1.0, 2.0, 3.0],
+                           **said}).encode()
+
+    proc = agents.admit("pend1", msg(0, motor_kind="command", change_channels=[2]), J)
+    assert proc.learner.config.change_channels == (2,)
+    assert proc.learner.config.motor == "command"
+    assert proc.process(msg(0, change_channels=[2]), J).batch is not None
+    assert proc.process(msg(1), J).batch is not None  # unsaid: fine
+    res = proc.process(msg(2, change_channels=[0]), J)
+    assert res.batch is None and proc.counters.malformed == 1
+    assert "change_channels [0]" in res.events[0]["reason"]
+    assert agents.admit("wall1", _sample(0), J).learner.config.change_channels == ()

@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import wire
 from ..types import SampleBatch
-from .processor import AgentProcessor, Result
+from .processor import AgentProcessor, Result, declared_channels
 
 GROUP_SAMPLES = 4096  # at most this many samples per call: the other agents wait meanwhile
 
@@ -164,4 +164,6 @@ def _plain(proc: AgentProcessor, batch: SampleBatch) -> bool:
     dims = (batch.motor.shape[1], batch.sensor.shape[1])
     own = getattr(getattr(proc.learner, "config", None), "motor", None)
     return (dims == proc.dims and proc.skip_until is None
-            and (not batch.motor_kind or batch.motor_kind == own))
+            and (not batch.motor_kind or batch.motor_kind == own)
+            and (not batch.change_channels
+                 or batch.change_channels == declared_channels(proc.learner)))

@@ -239,6 +239,11 @@ class AgentProcessor:
             return (f"motor_kind {batch.motor_kind!r}, but this agent's learner models the "
                     f"motor as {own!r} (set by its first message or by --set motor=...); "
                     "start a new agent id to change it")
+        mine = declared_channels(self.learner)
+        if batch.change_channels and mine is not None and batch.change_channels != mine:
+            return (f"change_channels {list(batch.change_channels)}, but this agent's learner "
+                    f"uses {list(mine)} (set by its first message or by --set "
+                    "change_channels=...); start a new agent id to change them")
         if self.skip_until is not None:
             # the replay of what the checkpoint holds is skipped; a seq below the episode's
             # start is a new episode, learned
@@ -310,13 +315,26 @@ class AgentProcessor:
         return Result(batch, est, payloads[0], reply_enc, events, payloads)
 
 
-def _declared(learner: Any, motor_kind: str) -> Any:
-    """The new learner, rebuilt with the motor kind its publisher declared (the factory's
-    config otherwise)."""
+def declared_channels(learner: Any) -> tuple[int, ...] | None:
+    """The change channels the learner uses (None: a learner without a config)."""
     cfg = getattr(learner, "config", None)
-    if not motor_kind or cfg is None or cfg.motor == motor_kind or learner.n_samples:
+    return None if cfg is None else tuple(getattr(cfg, "change_channels", ()))
+
+
+def _declared(learner: Any, motor_kind: str, change_channels: tuple[int, ...] = ()) -> Any:
+    """The new learner, rebuilt with the motor kind and change channels its publisher
+    declared (the factory's config otherwise)."""
+    cfg = getattr(learner, "config", None)
+    if cfg is None or learner.n_samples:
         return learner
-    return type(learner)(cfg.replace(motor=motor_kind), executor=learner.executor)
+    changes: dict[str, Any] = {}
+    if motor_kind and cfg.motor != motor_kind:
+        changes["motor"] = motor_kind
+    if change_channels and tuple(cfg.change_channels) != tuple(change_channels):
+        changes["change_channels"] = tuple(change_channels)
+    if not changes:
+        return learner
+    return type(learner)(cfg.replace(**changes), executor=learner.executor)
 
 
 class Agents:
@@ -343,16 +361,18 @@ class Agents:
         """An agent restored from a checkpoint."""
         self.processors[proc.agent] = proc
 
-    def get(self, agent: str, motor_kind: str = "") -> AgentProcessor:
+    def get(self, agent: str, motor_kind: str = "",
+            change_channels: tuple[int, ...] = ()) -> AgentProcessor:
         """The agent's processor, created (with a new learner) on first use; a
-        ``motor_kind`` declared by the first message sets the new learner's
-        ``LearnerConfig.motor``."""
+        ``motor_kind`` and ``change_channels`` declared by the first message set the new
+        learner's ``LearnerConfig.motor`` and ``change_channels``."""
         proc = self.processors.get(agent)
         if proc is None:
-            learner = _declared(self.learner_factory(agent), motor_kind)
+            learner = _declared(self.learner_factory(agent), motor_kind, change_channels)
             proc = self.processors[agent] = AgentProcessor(agent, learner, self.sinks)
-            log.info("new agent %s%s", agent,
-                     f" (motor: {motor_kind}, declared)" if motor_kind else "")
+            said = [f"motor: {motor_kind}"] if motor_kind else []
+            said += [f"change channels: {list(change_channels)}"] if change_channels else []
+            log.info("new agent %s%s", agent, f" ({', '.join(said)}, declared)" if said else "")
         return proc
 
     def admit(self, agent: str, payload: bytes, encoding: str) -> AgentProcessor | None:
@@ -377,7 +397,7 @@ class Agents:
                             "another learner (e.g. --agents PATTERN) or raise --max-agents",
                             agent, self.max_agents)
             return None
-        return self.get(agent, first.motor_kind)
+        return self.get(agent, first.motor_kind, first.change_channels)
 
     def truth(self, agent: str, payload: bytes, encoding: str) -> dict[str, Any] | None:
         """Ground truth: decoded and handed to the sinks (never learned). A bad truth
