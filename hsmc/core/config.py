@@ -160,6 +160,10 @@ class LearnerConfig:
                        _OneOf("position", "command"))
     n_commands: int = _spec(4, "command prototypes (motor='command': the command is "
                             "discretized into this many bins)", Interval(Integral, 1, None))
+    robust_scale: bool = _spec(False, "winsorize each channel at 5 spreads before it is "
+                               "scaled, so spikes, dropouts and rare flags cost a bounded "
+                               "number of spreads (hsmc/core/scaling.py; off: the plain "
+                               "decayed mean and standard deviation)", _Bool())
     change_channels: tuple[int, ...] = _spec(
         (), "sensor channels (0-based) whose change since the previous sample joins the sensor "
         "state: the channels a command acts on through their rate (a velocity under a torque "

@@ -34,6 +34,7 @@ from .estimate import Estimate, assemble, concat, empty
 from .kernels import cusum, shift_counts
 from .memory import ContextMemory, Signature, signature, similarity
 from .recluster import Partition, recluster
+from .scaling import CLIP
 from .spectral import Embedding
 from .state_check import validate_state
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
@@ -496,7 +497,8 @@ class Learner:
     def _new_prototypes(self) -> Discretizer:
         cfg = self.config
         return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
-                           scale_decay=1.0 - cfg.block / cfg.window)
+                           scale_decay=1.0 - cfg.block / cfg.window,
+                           clip=CLIP if cfg.robust_scale else 0.0)
 
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).

@@ -5,9 +5,10 @@ when a reading is lost. 3 % of the readings are 50 m; the walls are 1-3 m away.
 The plain mean and standard deviation let the dropouts set the range's spread (8.3
 instead of 1.05), so the range -- the only channel that tells the walls apart -- is
 squashed eightfold and the prototypes spend their resolution on the motor: ari_top
-0.856 / 0.884 / 0.907 on seeds 0-2 (30 000 steps). With the robust scale
-(hsmc/core/scaling.py) the dropouts are clipped at 5 spreads, do not widen the spread,
-and the range keeps the spread of the clean world: 0.979 / 0.974 / 0.974."""
+0.856 / 0.884 / 0.907 on seeds 0-2 (30 000 steps; the default, ``robust_scale=False``).
+With the robust scale (``LearnerConfig(robust_scale=True)``, hsmc/core/scaling.py) the
+dropouts are clipped at 5 spreads, do not widen the spread, and the range keeps the spread
+of the clean world: 0.979 / 0.974 / 0.974."""
 
 import numpy as np
 import pytest
@@ -31,7 +32,7 @@ def dropout_world(seed, share=0.03, cap=50.0):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_range_dropouts_do_not_squash_the_range(seed):
     motor, sensor, truth = dropout_world(seed)
-    lr = Learner(LearnerConfig())
+    lr = Learner(LearnerConfig(robust_scale=True))
     ests = [lr.learn_many(motor[i : i + 100], sensor[i : i + 100])
             for i in range(0, STEPS, 100)]
     top = np.vstack([e.contexts for e in ests])[STEPS // 2 :, -1]
