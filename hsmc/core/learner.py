@@ -113,9 +113,12 @@ class Learner:
         if self.dims is None:
             check_channels(self.config.change_channels, sensor.shape[1])
             self.dims = (motor.shape[1], sensor.shape[1])
-        changes, self.last_rates = sensor_changes(sensor, self.config.change_channels,
-                                                  self.last_rates)
-        x = np.hstack([motor, sensor, changes])
+        if self.config.change_channels:
+            changes, self.last_rates = sensor_changes(sensor, self.config.change_channels,
+                                                      self.last_rates)
+            x = np.hstack([motor, sensor, changes])
+        else:
+            x = np.hstack([motor, sensor])
         parts = []
         i = 0
         while i < len(x):

@@ -123,8 +123,20 @@ class FeatureScale:
         """Add one block: raw samples ``x`` and the same winsorized, ``z`` (``z is x``
         when nothing was clipped). The statistics decay by ``decay`` first."""
         g = self.decay
+        if self.clip <= 0:  # the plain moments: one set of sums stands for all three
+            self._plain(g * self.n + len(x), g * self.z + np.stack([x.sum(0), (x * x).sum(0)]))
+            return
         zm, km, rm = self._moments(x, z)
         self._set(g * self.n + len(x), g * self.z + zm, g * self.kept + km, g * self.raw + rm)
+
+    def _plain(self, n: float, z: np.ndarray) -> None:
+        """What :meth:`_set` computes when nothing is ever clipped (kept = raw = all), in
+        the per-block path without the three sets of sums (the same bits)."""
+        self.n, self.z = n, z
+        self.kept = self.raw = None  # derived from z when a snapshot asks (see state)
+        self.mean = z[0] / n
+        self.scale = np.sqrt(np.maximum(z[1] / n - self.mean * self.mean, 1e-12))
+        self.lo = self.hi = self.mean  # unused: winsorize returns x when clip <= 0
 
     def _set(self, n: float, z: np.ndarray, kept: np.ndarray, raw: np.ndarray) -> None:
         self.n, self.z, self.kept, self.raw = n, z, kept, raw
@@ -144,9 +156,12 @@ class FeatureScale:
         """``stat``: count, sums and squares of the winsorized samples (the plain moments'
         format); ``stat_kept``: count, sums, squares of the unclipped ones, per dimension;
         ``stat_raw``: the count, sums and squares of the raw samples."""
+        kept = (self.kept if self.kept is not None
+                else np.vstack([np.full(self.z.shape[1], self.n), self.z]))
+        raw = self.raw if self.raw is not None else self.z
         return {"stat": np.concatenate([[self.n], *self.z]),
-                "stat_kept": self.kept.ravel().copy(),
-                "stat_raw": np.concatenate([[self.n], *self.raw])}
+                "stat_kept": kept.ravel().copy(),
+                "stat_raw": np.concatenate([[self.n], *raw])}
 
     def load(self, d: dict[str, np.ndarray]) -> None:
         """From :meth:`state`; a snapshot from before the robust scale holds ``stat``
