@@ -290,11 +290,11 @@ def register(sub) -> None:
         "5 seeds x 60 000 steps; one progress line per seed on stderr.")
     p.add_argument("--scenario", choices=world_names(), default="translate5",
                    help="the world: a wall preset or a command-driven world (arm, rooms, "
-                   "pendulum; the pendulum needs the worlds extra) (default translate5)")
+                   "pendulum, car; those two need the worlds extra) (default translate5)")
     p.add_argument("--seeds", default="0-4", help="seeds to run, e.g. 0-4 or 1,3,5 (default 0-4)")
     p.add_argument("--steps", type=int, default=None,
                    help="steps per pass (default: the scenario's schedule, else 60000; "
-                   f"{COMMAND_WORLD_STEPS} for arm, rooms, pendulum)")
+                   f"{COMMAND_WORLD_STEPS} for arm, rooms, pendulum, car)")
     p.add_argument("--passes", type=int, default=1,
                    help="feed the same stream N times; score the last pass")
     p.add_argument("--phases", default=None,
@@ -308,7 +308,7 @@ def register(sub) -> None:
     p.add_argument("--no-baseline", action="store_true", help="same as --baseline none")
     p.add_argument("--motor", choices=["position", "command"], default=None,
                    help="LearnerConfig.motor for the learner (default: the world's own, "
-                   "'position' at the wall, 'command' in arm, rooms, pendulum)")
+                   "'position' at the wall, 'command' in arm, rooms, pendulum, car)")
     p.add_argument("--change-channels", default=None, metavar="LIST",
                    help="LearnerConfig.change_channels: sensor channels whose change joins "
                    "the state, e.g. 2 or 0,2, or none (default: the world's own; the "
