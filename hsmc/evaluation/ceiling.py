@@ -18,7 +18,7 @@ from scipy.cluster.vq import kmeans2
 
 from ..core.config import LearnerConfig
 from ..core.prototypes import nearest
-from .metrics import adjusted_rand, label_trained_filter
+from .metrics import carried_ari, label_trained_filter
 
 __all__ = ["joint_states", "ceiling_ari"]
 
@@ -55,7 +55,4 @@ def ceiling_ari(x: np.ndarray, truth: np.ndarray, half: int, *, seed: int = 0,
     post, _, ends, _ = label_trained_filter(
         states, truth, n_prototypes, half, trans_prior=cfg.replace(motor="position").row_prior,
         entry_prior=cfg.entry_prior, neighbours=nbrs)
-    best = np.argmax(post, axis=1)
-    # each sample carries the estimate of the last transition ending at or before it
-    at = np.searchsorted(ends, np.arange(half, len(x)), side="right") - 1
-    return adjusted_rand(truth[half:], best[np.maximum(at, 0)])
+    return carried_ari(post, ends, np.asarray(truth), half)

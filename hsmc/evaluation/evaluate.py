@@ -24,8 +24,7 @@ from .hmm import require_hmmlearn
 from .metrics import (
     adjusted_rand,
     eta_squared,
-    filter_oracle_ari,
-    filter_oracle_bits,
+    filter_oracle,
     reference_bits,
     switch_latency,
 )
@@ -133,6 +132,10 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
     marginal, oracle = (reference_bits(sw, tw, cfg.n_prototypes, ref_half, cfg.commands) if fit_refs
                         else (None, None))
     nbrs = learner.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
+    filt = (filter_oracle(sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
+                          entry_prior=cfg.entry_prior, neighbours=nbrs,
+                          commands=cfg.commands) if fit_refs else None)
+    labelled = not continuous and len(np.unique(tw[:ref_half])) > 1  # ARI needs >1 label
     summary = learner.summary()
     run = {
         "scenario": spec.scenario, "seed": spec.seed, "steps": steps, "passes": spec.passes,
@@ -142,14 +145,8 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "bits_per_step": float(np.mean(surprise[h])),
         "marginal_bits_per_step": marginal,
         "oracle_bits_per_step": oracle,
-        "filter_oracle_bits_per_step": filter_oracle_bits(
-            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
-            entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
-        if fit_refs else None,
-        "filter_oracle_ari_top": filter_oracle_ari(
-            sw, tw, cfg.n_prototypes, ref_half, trans_prior=cfg.row_prior,
-            entry_prior=cfg.entry_prior, neighbours=nbrs, commands=cfg.commands)
-        if fit_refs and not continuous and len(np.unique(tw[:ref_half])) > 1 else None,
+        "filter_oracle_bits_per_step": filt[0] if filt else None,
+        "filter_oracle_ari_top": filt[1] if filt and labelled else None,
         "switch_latency": switch_latency(truth[h], ctx[h, -1]),
         "eta2": eta_squared(ctx[h, 0], chunk.d[h]) if continuous else None,
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.special import comb
 
 __all__ = ["adjusted_rand", "eta_squared", "switch_latency", "reference_bits",
-           "label_trained_filter", "filter_oracle_bits"]
+           "label_trained_filter", "filter_oracle_bits", "filter_oracle", "carried_ari"]
 
 
 def adjusted_rand(truth: np.ndarray, pred: np.ndarray) -> float:
@@ -121,25 +121,29 @@ def filter_oracle_bits(states, config, n_states, half, trans_prior=2.0, entry_pr
     """Bits per step over steps >= half of the label-trained filter
     (:func:`label_trained_filter`): the ceiling for a causal learner, which, unlike a
     model told the configuration at every step, must pay to notice each switch."""
-    _, lp, _, n_tr = label_trained_filter(states, config, n_states, half, trans_prior,
-                                          entry_prior, neighbours, commands)
+    return filter_oracle(states, config, n_states, half, trans_prior, entry_prior,
+                         neighbours, commands)[0]
+
+
+def filter_oracle(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
+                  neighbours=None, commands=1) -> tuple[float, float]:
+    """(bits per step, per-sample ARI) over steps >= half of one label-trained filter run
+    on the learner's OWN states. The ARI is the ceiling of the learning part alone (the
+    states are given), where ``ceiling_ari_top`` is the ceiling on a fixed yardstick of
+    joint-vector prototypes."""
+    post, lp, ends, n_tr = label_trained_filter(states, config, n_states, half, trans_prior,
+                                                entry_prior, neighbours, commands)
     p_dup = (half - n_tr + 1.0) / (half + 2.0)
     n_test = len(states) - half
     n_moves = len(lp)
     total = -(lp.sum() + n_moves * np.log2(1 - p_dup)) - (n_test - n_moves) * np.log2(p_dup)
-    return float(total / n_test)
+    return float(total / n_test), carried_ari(post, ends, np.asarray(config), half)
 
 
-def filter_oracle_ari(states, config, n_states, half, trans_prior=2.0, entry_prior=2.0,
-                      neighbours=None, commands=1) -> float:
-    """Per-sample ARI over samples >= half of the label-trained filter's argmax context
-    (:func:`label_trained_filter`) on the learner's OWN states: the ceiling of the
-    learning part alone (the states are given), where ``ceiling_ari_top`` is the ceiling
-    on a fixed yardstick of joint-vector prototypes. Each sample carries the estimate of
-    the last transition ending at or before it."""
-    post, _, ends, _ = label_trained_filter(states, config, n_states, half, trans_prior,
-                                            entry_prior, neighbours, commands)
+def carried_ari(post: np.ndarray, ends: np.ndarray, truth: np.ndarray, half: int) -> float:
+    """Per-sample ARI over samples >= half of a filter's argmax context (``post`` per
+    transition, ``ends`` the sample each transition ends at): each sample carries the
+    estimate of the last transition ending at or before it."""
     best = np.argmax(post, axis=1)
-    at = np.searchsorted(ends, np.arange(half, len(states)), side="right") - 1
-    return adjusted_rand(np.asarray(config)[half:], best[np.maximum(at, 0)])
-
+    at = np.searchsorted(ends, np.arange(half, len(truth)), side="right") - 1
+    return adjusted_rand(truth[half:], best[np.maximum(at, 0)])

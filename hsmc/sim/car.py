@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .switching import CommandWorld, SmoothPolicy, StickySwitch
+from .switching import CommandWorld, SmoothPolicy, StickySwitch, gym_env
 
 __all__ = ["CarConfig", "CarWorld"]
 
@@ -43,14 +43,8 @@ class CarConfig:
 
 
 def make_env() -> Any:
-    """The unwrapped ``MountainCarContinuous-v0`` (no time limit; ``power`` is a plain
-    attribute the world changes between steps)."""
-    try:
-        import gymnasium as gym
-    except ImportError:
-        raise ImportError("the car world needs gymnasium: pip install -e '.[worlds]' "
-                          "(or pip install 'hsmc[worlds]')") from None
-    return gym.make("MountainCarContinuous-v0").unwrapped
+    """The unwrapped ``MountainCarContinuous-v0`` (``power`` changes between steps)."""
+    return gym_env("MountainCarContinuous-v0", "car")
 
 
 @dataclass

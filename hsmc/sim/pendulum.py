@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .switching import CommandWorld, SmoothPolicy, StickySwitch
+from .switching import CommandWorld, SmoothPolicy, StickySwitch, gym_env
 
 __all__ = ["PendulumConfig", "PendulumWorld", "make_env"]
 
@@ -46,14 +46,8 @@ class PendulumConfig:
 
 
 def make_env() -> Any:
-    """The unwrapped ``Pendulum-v1`` (no time limit; ``m``, ``l``, ``g`` are plain
-    attributes the world changes between steps)."""
-    try:
-        import gymnasium as gym
-    except ImportError:
-        raise ImportError("the pendulum world needs gymnasium: pip install -e '.[worlds]' "
-                          "(or pip install 'hsmc[worlds]')") from None
-    return gym.make("Pendulum-v1").unwrapped
+    """The unwrapped ``Pendulum-v1`` (``m``, ``l``, ``g`` change between steps)."""
+    return gym_env("Pendulum-v1", "pendulum")
 
 
 @dataclass

@@ -1,17 +1,32 @@
 """Pieces the command-driven worlds share: a sticky context switch, a smooth random
-exploration policy, reflection at limits, and the stepping frame (``CommandWorld``).
+exploration policy, reflection at limits, the stepping frame (``CommandWorld``) and the
+one way the engine-driven worlds open their gymnasium environment (:func:`gym_env`).
 All vectorized and chunk-invariant: each draws from its own random stream one fixed
 number of values per step and carries its state across calls, so ``step(10)`` twice
 equals ``step(20)`` once."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.signal import lfilter
 
 from .wall import Chunk
 
-__all__ = ["StickySwitch", "SmoothPolicy", "fold", "CommandWorld"]
+__all__ = ["StickySwitch", "SmoothPolicy", "fold", "CommandWorld", "gym_env"]
+
+
+def gym_env(env_id: str, world: str) -> Any:
+    """The unwrapped gymnasium environment ``env_id`` (no time limit; its physical
+    parameters are plain attributes a world changes between steps). gymnasium is the
+    optional ``worlds`` extra: without it, one ImportError that says how to install it."""
+    try:
+        import gymnasium as gym
+    except ImportError:
+        raise ImportError(f"the {world} world needs gymnasium: pip install -e '.[worlds]' "
+                          "(or pip install 'hsmc[worlds]')") from None
+    return gym.make(env_id).unwrapped
 
 
 def fold(x: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
