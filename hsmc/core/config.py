@@ -148,8 +148,15 @@ class LearnerConfig:
     memory: int = _spec(32, "contexts remembered after they leave the window, recognized "
                         "when they return (0: off)", Interval(Integral, 0, None))
     novelty: float = _spec(6.0, "a sample this many typical distances from every prototype "
-                           "moves the least-used prototype there (0: off)",
+                           "moves a spare prototype there (0: off)",
                            Interval(Real, 0, None))
+    reread_window: bool = _spec(False, "the window keeps its samples and re-reads them when "
+                                "prototypes move to novel regions (else a moved state's "
+                                "past goes to the prototype now covering its old place)",
+                                _Bool())
+    settle: int = _spec(0, "blocks a prototype moved to a novel region is not moved again, "
+                        "spares taken longest-unvisited first (0: the least used, the "
+                        "first version's rule)", Interval(Integral, 0, None))
 
     steady_refit: bool = _spec(True, "while the world is unchanged (no change detected, the "
                                "last partition held, the window full) a re-clustering only "
@@ -230,6 +237,28 @@ class LearnerConfig:
             except json.JSONDecodeError:
                 kwargs[key] = raw
         return replace(base, **kwargs) if base is not None else cls(**kwargs)
+
+
+def config_from_options(items: list[str]) -> LearnerConfig:
+    """A config from the ``--set FIELD=VALUE`` options of a command; ValueError says which
+    option is wrong and what the field expects (``hsmc learn``, ``hsmc demo``, ``hsmc
+    eval`` share it)."""
+    try:
+        return LearnerConfig.from_items(items)
+    except ValueError as exc:
+        raise ValueError(f"--set: {exc}") from None
+    except TypeError:  # a value of the wrong type (e.g. n_prototypes=abc): name it
+        for item in items:
+            try:
+                LearnerConfig.from_items([item])
+            except (TypeError, ValueError):
+                key = item.partition("=")[0].strip().replace("-", "_")
+                default = getattr(LearnerConfig(), key, None)
+                raise ValueError(
+                    f"--set {item}: {key} expects {type(default).__name__} values such as "
+                    f"{key}={json.dumps(default)} (the learner fields are listed in --help)"
+                ) from None
+        raise ValueError("--set: values of the wrong type (see the fields in --help)") from None
 
 
 def _check_field(name: str, value: Any, allowed: tuple[Any, ...]) -> None:

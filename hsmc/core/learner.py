@@ -174,7 +174,7 @@ class Learner:
             keep = np.r_[True, states[1:] != states[:-1]]
             seq = states[keep]
             self.n_duplicates += int((~keep).sum())
-            self._append(seq, np.full((len(seq), self.n_levels), -1))
+            self._append(seq, np.full((len(seq), self.n_levels), -1), data[keep])
             self.n_transitions += len(seq) - 1
             self.last_state = int(states[-1])
             self.marginal = self.counts.copy()
@@ -208,7 +208,7 @@ class Learner:
             bits[j:stop] = -lp - np.log2(1.0 - p_dup)
             vers[j:stop] = self.version
             ctxs.append(ctx)
-            self._append(c, ctx)
+            self._append(c, ctx, x[seg])
             self.n_transitions += len(seg)
             j = stop
         self.n_duplicates += int(n - len(mv))
@@ -222,9 +222,10 @@ class Learner:
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
-        moved = self.protos.update(np.vstack(self._block_x), np.concatenate(self._block_s))
+        block_x = np.vstack(self._block_x)
+        moved = self.protos.update(block_x, np.concatenate(self._block_s))
         if moved:
-            self._relocate(moved)
+            self._relocate(moved, block_x[-1])
         self._block_x, self._block_s = [], []
         self.p_dup = (self.n_duplicates + 1.0) / (self.n_transitions + self.n_duplicates + 2.0)
         if self.partition is None:
@@ -240,11 +241,17 @@ class Learner:
         post, lp, self.alpha = track(self.partition.models, self.alpha, prev, cur)
         return post, lp, self._contexts_of(post.argmax(1))
 
-    def _relocate(self, moved: dict[int, int]) -> None:
-        """Prototypes moved to novel regions: their past occurrences in the window go to
-        the prototypes that now cover their old places, so the window's graphs keep
-        meaning what was seen."""
-        self.window.remap(moved)
+    def _relocate(self, moved: dict[int, int], last_x: np.ndarray) -> None:
+        """Prototypes moved to novel regions: the window's samples are read again with
+        the new vocabulary (what was seen there before it had states of its own gets
+        them too), so the window's graphs keep meaning what was seen, in today's words.
+        A window without its samples (an older snapshot) hands a moved prototype's past
+        occurrences to the prototype that now covers its old place."""
+        if self.window.points is not None:
+            self.window.reclassify(self.protos.classify)
+            self.last_state = int(self.protos.classify(last_x[None])[0])
+        else:
+            self.window.remap(moved)
         self.counts = self._window_counts()
         self._events.append({"kind": NEW_STATES, "sample": self.n_samples,
                              "states": sorted(moved)})
@@ -288,7 +295,7 @@ class Learner:
             np.add.at(counts, (seq[:-1], self.protos.dest(seq[1:])), 1.0)
         return counts
 
-    def _append(self, states: np.ndarray, labels: np.ndarray) -> None:
+    def _append(self, states: np.ndarray, labels: np.ndarray, points: np.ndarray) -> None:
         """Add states to the window, keeping the windowed counts in step (update/revert)."""
         win = self.window
         first = win.last
@@ -298,7 +305,9 @@ class Learner:
         chain = np.concatenate(([first], states)) if first >= 0 else states
         dest = self.protos.dest  # one compiled pass instead of two np.add.at
         shift_counts(self.counts, seq[:-1], dest(seq[1:]), chain[:-1], dest(chain[1:]))
-        win.extend(states, labels[:, 0] if labels.ndim == 2 else labels)
+        keep = self.config.reread_window and (win.points is not None or not win.total)
+        win.extend(states, labels[:, 0] if labels.ndim == 2 else labels,
+                   points if keep else None)
 
     # ------------------------------------------------------------------ re-clustering
     def _trigger(self) -> None:
@@ -501,7 +510,7 @@ class Learner:
         cfg = self.config
         return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
                            scale_decay=1.0 - cfg.block / cfg.window,
-                           clip=CLIP if cfg.robust_scale else 0.0)
+                           clip=CLIP if cfg.robust_scale else 0.0, settle=cfg.settle)
 
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
@@ -595,7 +604,8 @@ class Learner:
         self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
         self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
         self.window = TransitionWindow(cfg.window + 1)
-        self.window.load_state({k: a[f"window.{k}"] for k in ("states", "labels", "total")})
+        self.window.load_state({k: a[f"window.{k}"] for k in ("states", "labels", "total",
+                                                              "points") if f"window.{k}" in a})
         self.counts = self._window_counts()
         self.alpha = a["alpha"].astype(float)
         keys = ("ids", "points", "weights", "mass")

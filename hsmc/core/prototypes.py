@@ -4,13 +4,14 @@ A short warm-up collects samples for the feature scale and a k-means++ seeding; 
 that each prototype moves towards the samples it wins (mini-batch k-means with a
 capped count, so prototypes keep tracking slow drift). The vocabulary follows the world:
 a sample far from every prototype (``novelty`` times the warm-up's typical distance) is a
-region never seen before, and the least-used prototype (decayed win counts) moves there,
-so a wall that appears later gets states of its own instead of borrowing its
-neighbours'. The feature scale is a decayed mean and spread of winsorized samples
+region never seen before, and a spare prototype moves there (the longest unvisited, then
+the least used by decayed win counts; one just moved stays for ``settle`` blocks), so a
+wall that appears later gets states of its own instead of borrowing its neighbours'. The
+feature scale is a decayed mean and spread of winsorized samples
 (:mod:`hsmc.core.scaling`), so it follows recent data rather than all of history, and a
-spike or a rare flag costs a bounded number of spreads. Updates are applied only at fixed
-global sample indices (every ``block`` samples), so a sample's state never depends on how the caller
-batched the stream.
+spike or a rare flag costs a bounded number of spreads. Updates are applied only at
+fixed global sample indices (every ``block`` samples), so a sample's state never depends
+on how the caller batched the stream.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .kernels import block_update
 from .scaling import CLIP, FeatureScale
 
 __all__ = ["Prototypes", "nearest"]
+
 
 
 def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) -> np.ndarray:
@@ -45,7 +47,8 @@ class Prototypes:
 
     def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0,
                  novelty: float = 6.0, decay: float = 0.99, max_new: int = 4,
-                 scale_decay: float = 1.0, clip: float = CLIP) -> None:
+                 scale_decay: float = 1.0, clip: float = CLIP,
+                 settle: int = 0) -> None:
         self.n = int(n)
         self.count_cap = float(count_cap)
         self.seed = int(seed)
@@ -54,6 +57,9 @@ class Prototypes:
         self.max_new = int(max_new)  # prototypes moved per block at most
         self.scale_decay = float(scale_decay)  # per block, of the scale statistics
         self.usage = np.zeros(self.n)
+        self.settle = int(settle)  # blocks a moved prototype is not moved again (0: off)
+        self.unseen = np.zeros(self.n)  # blocks since each prototype last won a sample
+        self.since = np.full(self.n, float(self.settle))  # blocks since it last moved
         self.typical = 0.0  # median sample-to-prototype distance at warm-up (scaled)
         self.moved = 0  # prototypes moved to novel regions so far
         self.centers: np.ndarray | None = None  # (n, d) raw coordinates
@@ -120,21 +126,33 @@ class Prototypes:
                                self.scale, self._scaled, limit * limit if self.novelty > 0
                                else 0.0)
         moved = {} if calm else self._grow(x, states, m > 0)
+        self.unseen = np.where(m > 0, 0.0, self.unseen + 1.0)
+        self.since = self.since + 1.0
         self.stats.update(raw, x)
         self._refresh_scale()
         return moved
 
     def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> dict[int, int]:
-        """Move the least-used prototypes (not won in this block) onto the block's novel
-        samples, farthest first; each moved prototype covers the samples near it."""
+        """Move spare prototypes onto the block's novel samples, farthest first; each
+        moved prototype covers the samples near it. Spare: not won in this block and not
+        moved in the last ``settle`` blocks, the longest unvisited first (a region the
+        world left), then the least used. Without the settling a prototype just moved,
+        least used of all, was the next one moved whenever its new region went unvisited
+        for a block, and when the world needs more prototypes at the novelty spacing than
+        there are (five walls do), regions traded prototypes forever and none kept its
+        states."""
         z = (x - self.mean) / self.scale
         dist = np.sqrt(np.maximum(((z - self._scaled[states]) ** 2).sum(1), 0.0))
         limit = self.novelty * self.typical
         novel = dist > limit
         if not novel.any():
             return {}
-        spare = np.flatnonzero(~won)
-        spare = spare[np.argsort(self.usage[spare], kind="stable")][: self.max_new]
+        spare = np.flatnonzero(~won & (self.since >= self.settle))
+        if self.settle:
+            spare = spare[np.lexsort((self.usage[spare], -self.unseen[spare]))]
+        else:  # the first version's order
+            spare = spare[np.argsort(self.usage[spare], kind="stable")]
+        spare = spare[: self.max_new]
         moved: list[int] = []
         old = self.centers.copy()
         far = dist.copy()
@@ -145,6 +163,7 @@ class Prototypes:
             self.centers[j] = x[i]
             self.counts[j] = 1.0
             self.usage[j] = 1.0
+            self.unseen[j] = self.since[j] = 0.0
             moved.append(int(j))
             far = np.minimum(far, np.sqrt(((z - z[i]) ** 2).sum(1)))
             novel &= far > limit
@@ -164,6 +183,8 @@ class Prototypes:
             "usage": self.usage,
             **self.stats.state(),  # stat, stat_kept, stat_raw
             "growth": np.array([self.typical, self.moved], dtype=float),
+            "unseen": self.unseen,
+            "since": self.since,
         }
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
@@ -172,5 +193,8 @@ class Prototypes:
         self.usage = np.array(d["usage"], dtype=float)
         self.typical, moved = (float(v) for v in np.asarray(d["growth"], dtype=float))
         self.moved = int(moved)
+        # absent in snapshots from before the settling: nothing recently moved or unvisited
+        self.unseen = np.array(d.get("unseen", np.zeros(self.n)), dtype=float)
+        self.since = np.array(d.get("since", np.full(self.n, float(self.settle))), dtype=float)
         self.stats.load(d)
         self._refresh_scale()

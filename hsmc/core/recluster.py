@@ -23,6 +23,9 @@ from .window import transition_graph
 
 __all__ = ["Partition", "recluster"]
 
+_PAIRWISE = True  # clone merges judged where the pair lives (False: on the whole window)
+RECENT_SHARE = 5.0  # x min_share of the transitions since a change keeps a context
+
 
 @dataclass(frozen=True)
 class Partition:
@@ -71,6 +74,13 @@ def _folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]
     return np.flatnonzero(keep), test
 
 
+def _heldout_index(n: int) -> np.ndarray:
+    """Transition indices of the held-out spans of :func:`_folds`, in :func:`_heldout`'s
+    order."""
+    _, test = _folds(n)
+    return np.concatenate([np.arange(a, b) for a, b in test]) if test else np.zeros(0, int)
+
+
 def _heldout(states, labels, n_states, p: LearnerConfig, nbrs=None) -> np.ndarray:
     """Per-transition log-likelihood of held-out quarters of the window (see
     :func:`_folds`) under models fitted on the rest, seeded by ``labels`` of the training
@@ -113,11 +123,15 @@ def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig, nbrs=None):
     if not pairs:
         return labels, []
     ref = _heldout(states, labels, n_states, p, nbrs)
+    test = _heldout_index(len(states) - 1)
     merged = []
     for a, b in pairs:
         trial = np.where(labels == b, a, labels)
         score = _heldout(states, trial, n_states, p, nbrs)
-        if score.mean() >= ref.mean() and len(merged) < k - 1:
+        # judged where the pair lives: elsewhere the two fits differ only by EM noise,
+        # which would decide for a pair of small (recent) contexts
+        mine = np.isin(labels[test], (a, b)) if _PAIRWISE else np.ones(len(test), bool)
+        if mine.any() and score[mine].mean() >= ref[mine].mean() and len(merged) < k - 1:
             labels, ref = trial, score
             merged.append((int(a), int(b)))
     return labels, merged
@@ -274,6 +288,8 @@ def recluster(
     models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
     share = gamma.mean(0)
     keep = share >= p.min_share
+    if recent and not steady:  # a context that appeared since the change holds little of
+        keep |= gamma[-recent:].mean(0) >= RECENT_SHARE * p.min_share  # the window yet
     if keep.sum() > p.k_max:  # old contexts plus fresh ones since a change: the largest
         keep &= share >= np.sort(share)[-p.k_max]  # k_max stay, so k stays bounded
     if not p.k and not keep.all() and keep.any():  # prune contexts that explain ~nothing

@@ -201,6 +201,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _fail("window.states", f"{len(ws)} entries > window + 1 = {cfg.window + 1}")
     _range("window.states", ws, 0, r)
     wl = _arr(state, "window.labels", "i", 1, (len(ws),))
+    if "window.points" in state:  # the samples behind the states (absent in older ones)
+        _arr(state, "window.points", "f", 2, (len(ws), buf_dim))
     wt = state.get("window.total")
     if not isinstance(wt, np.ndarray) or wt.shape != () or wt.dtype.kind not in "iu":
         _fail("window.total", "expected an integer scalar")
@@ -309,6 +311,9 @@ def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -
         _fail(f"{prefix}.centers", f"dimension {d} outside 1..2048")
     for k in ("counts", "usage"):
         _range(f"{prefix}.{k}", _arr(state, f"{prefix}.{k}", "f", 1, (n,)), 0, float(MAX_COUNT))
+    for k in ("unseen", "since"):  # absent in older snapshots
+        if f"{prefix}.{k}" in state:
+            _range(f"{prefix}.{k}", _arr(state, f"{prefix}.{k}", "f", 1, (n,)), 0, MAX_FLOAT)
     stat = _arr(state, f"{prefix}.stat", "f", 1, (2 * d + 1,))
     moments = [("stat", stat[0], stat[1 : 1 + d], stat[1 + d :])]
     if f"{prefix}.stat_raw" in state:  # the robust scale's (scaling.py); optional together

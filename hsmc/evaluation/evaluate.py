@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.config import LearnerConfig
+from ..core.config import LearnerConfig, config_from_options
 from ..core.learner import Learner
 from ..sim.wall import parse_phases
 from ..sim.worlds import is_wall, make_world, world_names
@@ -218,11 +218,12 @@ def median(runs: list[dict]) -> dict:
     return out
 
 
-def evaluate(scenario: str, seeds: list[int], **kw) -> dict:
+def evaluate(scenario: str, seeds: list[int], config: LearnerConfig | None = None,
+             **kw) -> dict:
     runs = []
     for i, s in enumerate(seeds):
         t0 = time.perf_counter()
-        runs.append(evaluate_run(RunSpec(scenario, s, **kw)))
+        runs.append(evaluate_run(RunSpec(scenario, s, **kw), config))
         print(f"hsmc eval: {scenario} seed {s} done ({i + 1}/{len(seeds)}, "
               f"{time.perf_counter() - t0:.0f} s, ari_top {runs[-1]['ari_top']:.3f})",
               file=sys.stderr, flush=True)
@@ -246,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
               "none)", file=sys.stderr)
         return 2
     try:
+        config = config_from_options(args.learner_set)
         if args.plot:
             from .plot import require_pyplot
 
@@ -253,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
         baselines = parse_baselines("none" if args.no_baseline else args.baseline)
         if "hmm" in baselines:
             require_hmmlearn()  # fail before the runs, not after them
-        result = evaluate(args.scenario, seeds, steps=args.steps, k=args.k,
+        result = evaluate(args.scenario, seeds, config, steps=args.steps, k=args.k,
                           sigma_m=args.sigma_m, baseline="paper" in baselines,
                           hmm="hmm" in baselines, motor=args.motor,
                           change_channels=channels,
@@ -310,6 +312,9 @@ def register(sub) -> None:
                    help="LearnerConfig.change_channels: sensor channels whose change joins "
                    "the state, e.g. 2 or 0,2, or none (default: the world's own; the "
                    "pendulum declares its angular velocity, 2)")
+    p.add_argument("--set", dest="learner_set", action="append", default=[],
+                   metavar="FIELD=VALUE", help="set a learner field, as on hsmc learn (e.g. "
+                   "reread_window=true, settle=30), repeatable")
     p.add_argument("--json", action="store_true", help="one JSON object: runs, median")
     p.add_argument("--plot", metavar="OUT.png", default=None,
                    help="draw the per-block ARI curves and the first seed's level-1 "

@@ -4,7 +4,6 @@ the rerun / MCAP sinks a run asks for."""
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import textwrap
@@ -64,25 +63,11 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
 
 
 def learner_config(items: list[str]) -> Any:
-    """A ``LearnerConfig`` from ``FIELD=VALUE`` strings; ValueError names a bad field."""
-    from ..core.config import LearnerConfig
+    """A ``LearnerConfig`` from ``--set FIELD=VALUE`` strings (see
+    :func:`hsmc.core.config.config_from_options`)."""
+    from ..core.config import config_from_options
 
-    try:
-        return LearnerConfig.from_items(items)
-    except ValueError as exc:
-        raise ValueError(f"--set: {exc}") from None
-    except TypeError:  # a value of the wrong type (e.g. n_prototypes=abc): name it
-        for item in items:
-            try:
-                LearnerConfig.from_items([item])
-            except (TypeError, ValueError):
-                key = item.partition("=")[0].strip().replace("-", "_")
-                default = getattr(LearnerConfig(), key, None)
-                raise ValueError(
-                    f"--set {item}: {key} expects {type(default).__name__} values such as "
-                    f"{key}={json.dumps(default)} (the learner fields are listed in --help)"
-                ) from None
-        raise ValueError("--set: values of the wrong type (see the fields in --help)") from None
+    return config_from_options(items)
 
 
 def _worker_init() -> None:

@@ -62,3 +62,16 @@ def test_a_broken_property_is_caught(monkeypatch):
     monkeypatch.setattr(learner_mod.Learner, "learn_many", sloppy)
     with pytest.raises(AssertionError, match="surprise"):
         check_learner(LearnerConfig(**SHORT, k=3), *stream())
+
+
+def test_a_vocabulary_that_moves():
+    """Walls that go away and others that appear: novel prototypes that settle and the
+    window re-read with the new vocabulary keep every property (the first version's rules
+    too)."""
+    from hsmc.sim.wall import WorldConfig, parse_phases
+
+    cfg = WorldConfig(distances=(1.0, 1.5, 2.5, 3.0), phases=parse_phases("1500:0,1;4500:2,3"))
+    c = WallWorld(cfg, seed=0).step(STEPS)
+    for settle, reread in ((30, True), (0, False)):
+        check_learner(LearnerConfig(**SHORT, settle=settle, reread_window=reread),
+                      c.motor, c.sensor)

@@ -39,3 +39,13 @@ def test_bad_passes_or_steps_are_one_line():
                              capture_output=True, text=True, timeout=60)
         assert out.returncode == 2 and "--passes must be >= 1" in out.stderr
         assert "Traceback" not in out.stderr
+
+
+def test_eval_sets_learner_fields_and_names_a_bad_one():
+    run = _eval("--scenario", "translate2", "--steps", "4000", "--set", "n_levels=3",
+                "--set", "reread_window=true")
+    assert len(run["contexts_found"]) == 3  # one count per level
+    out = subprocess.run([sys.executable, "-m", "hsmc", "eval", "--seeds", "0", "--set",
+                          "bogus=1"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "unknown learner field 'bogus'" in out.stderr
+    assert "Traceback" not in out.stderr

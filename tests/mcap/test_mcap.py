@@ -176,7 +176,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path, procs, hsmc) -> N
     from hsmc.mcap.reader import iter_mcap
 
     src = tmp_path / "long.mcap"
-    write_sim_recording(str(src), "translate5", steps=100_000, batch=100)
+    write_sim_recording(str(src), "translate5", steps=250_000, batch=100)
     out = tmp_path / "killed.mcap"
     proc = procs.start("learn", "--input", str(src), "--mcap", str(out))
     deadline = time.monotonic() + 30
