@@ -242,11 +242,11 @@ class Learner:
         return post, lp, self._contexts_of(post.argmax(1))
 
     def _relocate(self, moved: dict[int, int], last_x: np.ndarray) -> None:
-        """Prototypes moved to novel regions: the window's samples are read again with
-        the new vocabulary (what was seen there before it had states of its own gets
-        them too), so the window's graphs keep meaning what was seen, in today's words.
-        A window without its samples (an older snapshot) hands a moved prototype's past
-        occurrences to the prototype that now covers its old place."""
+        """Prototypes moved to novel regions: a moved prototype's past occurrences in the
+        window go to the prototype that now covers its old place, so the window's graphs
+        keep meaning what was seen. With ``reread_window`` the window's samples are read
+        again with the new vocabulary instead (what was seen in a region before it had
+        states of its own gets them too)."""
         if self.window.points is not None:
             self.window.reclassify(self.protos.classify)
             self.last_state = int(self.protos.classify(last_x[None])[0])

@@ -4,9 +4,10 @@ A short warm-up collects samples for the feature scale and a k-means++ seeding; 
 that each prototype moves towards the samples it wins (mini-batch k-means with a
 capped count, so prototypes keep tracking slow drift). The vocabulary follows the world:
 a sample far from every prototype (``novelty`` times the warm-up's typical distance) is a
-region never seen before, and a spare prototype moves there (the longest unvisited, then
-the least used by decayed win counts; one just moved stays for ``settle`` blocks), so a
-wall that appears later gets states of its own instead of borrowing its neighbours'. The
+region never seen before, and the least-used prototype (decayed win counts) moves there
+(with ``settle`` > 0 the longest unvisited instead, and one just moved stays for
+``settle`` blocks), so a wall that appears later gets states of its own instead of
+borrowing its neighbours'. The
 feature scale is a decayed mean and spread of winsorized samples
 (:mod:`hsmc.core.scaling`), so it follows recent data rather than all of history, and a
 spike or a rare flag costs a bounded number of spreads. Updates are applied only at
@@ -25,7 +26,6 @@ from .kernels import block_update
 from .scaling import CLIP, FeatureScale
 
 __all__ = ["Prototypes", "nearest"]
-
 
 
 def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) -> np.ndarray:
@@ -134,13 +134,13 @@ class Prototypes:
 
     def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> dict[int, int]:
         """Move spare prototypes onto the block's novel samples, farthest first; each
-        moved prototype covers the samples near it. Spare: not won in this block and not
-        moved in the last ``settle`` blocks, the longest unvisited first (a region the
-        world left), then the least used. Without the settling a prototype just moved,
-        least used of all, was the next one moved whenever its new region went unvisited
-        for a block, and when the world needs more prototypes at the novelty spacing than
-        there are (five walls do), regions traded prototypes forever and none kept its
-        states."""
+        moved prototype covers the samples near it. Spare: not won in this block, the
+        least used first. With ``settle`` > 0, also not moved in the last ``settle``
+        blocks, and the longest unvisited first (a region the world left): by default a
+        prototype just moved, least used of all, is the next one moved whenever its new
+        region goes unvisited for a block, and when the world needs more prototypes at
+        the novelty spacing than there are (five walls do), regions trade prototypes and
+        none keeps its states (README, "Vocabulary options")."""
         z = (x - self.mean) / self.scale
         dist = np.sqrt(np.maximum(((z - self._scaled[states]) ** 2).sum(1), 0.0))
         limit = self.novelty * self.typical
