@@ -174,7 +174,8 @@ class Learner:
             keep = np.r_[True, states[1:] != states[:-1]]
             seq = states[keep]
             self.n_duplicates += int((~keep).sum())
-            self._append(seq, np.full((len(seq), self.n_levels), -1), data[keep])
+            self._append(seq, np.full((len(seq), self.n_levels), -1),
+                         data[keep] if self.config.reread_window else None)
             self.n_transitions += len(seq) - 1
             self.last_state = int(states[-1])
             self.marginal = self.counts.copy()
@@ -208,7 +209,7 @@ class Learner:
             bits[j:stop] = -lp - np.log2(1.0 - p_dup)
             vers[j:stop] = self.version
             ctxs.append(ctx)
-            self._append(c, ctx, x[seg])
+            self._append(c, ctx, x[seg] if cfg.reread_window else None)
             self.n_transitions += len(seg)
             j = stop
         self.n_duplicates += int(n - len(mv))
@@ -295,8 +296,10 @@ class Learner:
             np.add.at(counts, (seq[:-1], self.protos.dest(seq[1:])), 1.0)
         return counts
 
-    def _append(self, states: np.ndarray, labels: np.ndarray, points: np.ndarray) -> None:
-        """Add states to the window, keeping the windowed counts in step (update/revert)."""
+    def _append(self, states: np.ndarray, labels: np.ndarray,
+                points: np.ndarray | None) -> None:
+        """Add states to the window, keeping the windowed counts in step (update/revert);
+        ``points``: their samples, kept under ``reread_window``."""
         win = self.window
         first = win.last
         n_old = min(win.total, win.size)
@@ -305,7 +308,7 @@ class Learner:
         chain = np.concatenate(([first], states)) if first >= 0 else states
         dest = self.protos.dest  # one compiled pass instead of two np.add.at
         shift_counts(self.counts, seq[:-1], dest(seq[1:]), chain[:-1], dest(chain[1:]))
-        keep = self.config.reread_window and (win.points is not None or not win.total)
+        keep = points is not None and (win.points is not None or not win.total)
         win.extend(states, labels[:, 0] if labels.ndim == 2 else labels,
                    points if keep else None)
 

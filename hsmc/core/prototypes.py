@@ -7,10 +7,9 @@ a sample far from every prototype (``novelty`` times the warm-up's typical dista
 region never seen before, and the least-used prototype (decayed win counts) moves there
 (with ``settle`` > 0 the longest unvisited instead, and one just moved stays for
 ``settle`` blocks), so a wall that appears later gets states of its own instead of
-borrowing its neighbours'. The
-feature scale is a decayed mean and spread of winsorized samples
-(:mod:`hsmc.core.scaling`), so it follows recent data rather than all of history, and a
-spike or a rare flag costs a bounded number of spreads. Updates are applied only at
+borrowing its neighbours'. The feature scale is a decayed mean and spread of winsorized
+samples (:mod:`hsmc.core.scaling`), so it follows recent data rather than all of
+history, and a spike or a rare flag costs a bounded number of spreads. Updates are applied only at
 fixed global sample indices (every ``block`` samples), so a sample's state never depends
 on how the caller batched the stream.
 """

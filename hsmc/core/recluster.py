@@ -23,7 +23,6 @@ from .window import transition_graph
 
 __all__ = ["Partition", "recluster"]
 
-_PAIRWISE = True  # clone merges judged where the pair lives (False: on the whole window)
 RECENT_SHARE = 5.0  # x min_share of the transitions since a change keeps a context
 
 
@@ -130,7 +129,7 @@ def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig, nbrs=None):
         score = _heldout(states, trial, n_states, p, nbrs)
         # judged where the pair lives: elsewhere the two fits differ only by EM noise,
         # which would decide for a pair of small (recent) contexts
-        mine = np.isin(labels[test], (a, b)) if _PAIRWISE else np.ones(len(test), bool)
+        mine = np.isin(labels[test], (a, b))
         if mine.any() and score[mine].mean() >= ref[mine].mean() and len(merged) < k - 1:
             labels, ref = trial, score
             merged.append((int(a), int(b)))

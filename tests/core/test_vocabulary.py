@@ -126,6 +126,10 @@ def test_damaged_window_samples_are_a_clear_error(appearing):
     state["window.points"] = state["window.points"][:-1]
     with pytest.raises(ValueError, match="window.points"):
         Learner.from_state(state)
+    state = lr.state_dict()  # samples in a snapshot whose config does not keep them: the
+    state["meta"]["config"]["reread_window"] = False  # first batch would fail, not load
+    with pytest.raises(ValueError, match="window.points"):
+        Learner.from_state(state)
     state = lr.state_dict()
     del state["window.points"]  # a snapshot from before the window kept its samples
     old = Learner.from_state(state)
