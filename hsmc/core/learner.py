@@ -144,6 +144,13 @@ class Learner:
         return [t.ids for t in self.tables]
 
     @property
+    def buffered_samples(self) -> int:
+        """Warm-up samples held but not yet states: they all become transitions when the
+        warm-up ends, so a caller bounding the transitions ``n`` more samples can add
+        (each adds at most one) must count them too."""
+        return sum(len(w) for w in self._warm)
+
+    @property
     def n_levels(self) -> int:
         return self.config.n_levels
 

@@ -39,7 +39,7 @@ def job_blocks(learner: Any, n: int) -> bool:
     wait for it). A sample adds at most one transition, so this errs on waiting."""
     if not job_running(learner):  # none, an inline job's result, or a finished one
         return False
-    return learner.n_transitions + n >= learner.pending["apply_at"]
+    return _reach(learner, n) >= learner.pending["apply_at"]
 
 
 def job_running(learner: Any) -> bool:
@@ -57,7 +57,14 @@ def apply_free(learner: Any, n: int) -> bool:
         return False
     pend = learner.pending
     limit = pend["apply_at"] if pend else learner.next_trigger + 1
-    return learner.n_transitions + n < limit
+    return _reach(learner, n) < limit
+
+
+def _reach(learner: Any, n: int) -> int:
+    """The most transitions the learner can count after ``n`` more samples: each adds at
+    most one, and so does each warm-up sample it still holds (they become transitions
+    together when the warm-up ends)."""
+    return learner.n_transitions + getattr(learner, "buffered_samples", 0) + n
 
 
 def rows_of(est: Any, a: int, b: int, n: int) -> Any:

@@ -183,3 +183,22 @@ def test_shutdown_learns_or_counts_the_held_messages() -> None:
     want = [part for _, _, p, e in items for part in ref.process(p, e).parts]
     assert pubs.out == want
     assert svc.processors["r1"].counters == ref.counters
+
+
+def test_a_group_that_spans_the_warm_up_is_cut_before_the_first_partition() -> None:
+    """During the warm-up the learner holds samples that are not transitions yet; when it
+    ends they all become transitions at once, so a group begun in the warm-up could reach
+    the first trigger and its partition inside one call, and its warm-up messages listed
+    that partition's contexts (seen live when a loaded service fell behind)."""
+    c = WallWorld(preset("translate5"), seed=0).step(2000)
+    cuts = [0, *range(300, 2001, 100)]  # a first message deep into the warm-up
+    msgs = [(wire.encode_samples(SampleBatch(c.seq[a:b], c.t[a:b], c.motor[a:b],
+                                             c.sensor[a:b])), P)
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    cfg = {**SMALL, "warmup": 400}  # the warm-up ends at about the first trigger
+    one = AgentProcessor("r1", Learner(**cfg))
+    ref = [one.process(p, e) for p, e in msgs]
+    many = AgentProcessor("r1", Learner(**cfg))
+    got = process_many(many, msgs[:1])[0] + process_many(many, msgs[1:])[0]
+    _same(ref, got)
+    assert many.learner.version > 0  # the group did run into partitions
