@@ -4,7 +4,8 @@
 - ingestion between re-clusterings (default config, translate5, batches of 100);
 - amortized over a whole 60 000-step run of translate-rotate-3x2 including all its
   re-clusterings (inline);
-- one full re-clustering job on the default (30 000-transition) window, cold and warm;
+- one full re-clustering job on the default (30 000-transition) window, cold and warm,
+  and the steady re-fit a job is while the world does not change;
 - spectral partition of a planted 4 096-node graph vs default scikit-learn
   ``SpectralClustering(affinity="precomputed")`` on the same graph, with ARI;
 - ``--long`` (about 1-2 minutes more): amortized over 1 000 000 samples and the resident set
@@ -86,6 +87,10 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         t0 = time.perf_counter()
         recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs)
         out["recluster_job_warm_s"] = time.perf_counter() - t0
+        # the job of a world that has not changed: the contexts in effect re-fitted
+        t0 = time.perf_counter()
+        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True)
+        out["recluster_job_steady_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
@@ -132,8 +137,10 @@ def run_long() -> dict:
 
 
 ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
-    ("one re-clustering job, 30 000-transition window, warm", "recluster_job_warm_s", "s",
-     lambda v: v <= 0.03, "<= 0.03 s"),
+    ("one re-clustering job, 30 000-transition window, warm: full search",
+     "recluster_job_warm_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
+    ("  warm: steady re-fit (no change detected, the partition held)",
+     "recluster_job_steady_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("same, cold", "recluster_job_s", "s", lambda v: v <= 0.1, "<= 0.1 s"),
     ("learn_many amortized, 60 000 steps of 3x2, batches of 100", "amortized_samples_per_s",
      "/s", lambda v: v >= 200_000, ">= 200 000 /s"),

@@ -2,8 +2,9 @@
 (``make profile``).
 
 Runs the default learner on translate-rotate-3x2 until its window is full, then profiles
-one cold job (no previous partition) and one warm job (the partition in effect as a
-candidate) on that window with cProfile, and prints the cumulative time of each stage:
+one cold job (no previous partition), one warm job (the partition in effect as a
+candidate) and one steady re-fit (the job while nothing changes) on that window with
+cProfile, and prints the cumulative time of each stage:
 the spectral embedding and NJW labels, the held-out scores of the candidates (k search,
 warm and change-aware candidates, clone merges), the final EM fits, the meta-state levels,
 and the id matching of the learner. One BLAS thread, as the learner runs in the service.
@@ -22,24 +23,25 @@ from hsmc.sim import WallWorld, preset
 
 __all__ = ["profile_job", "main"]
 
-STAGES = {  # stage -> (module file suffix, function name)
-    "spectral embedding (eigsh)": ("core/spectral.py", "embed"),
-    "NJW labels (cluster_qr + k-means)": ("core/spectral.py", "njw_labels"),
-    "held-out scores (all candidates)": ("core/recluster.py", "_heldout"),
-    "  of which clone merges": ("core/recluster.py", "_merge_clones"),
-    "EM fits (all, incl. held-out)": ("core/contexts.py", "fit_models"),
-    "  leave-one-out factors": ("core/contexts.py", "loo_factors"),
-    "  forward-backward": ("core/contexts.py", "smooth"),
-    "meta-state levels": ("core/hierarchy.py", "meta_levels"),
-    "id matching (Hungarian)": ("core/tracker.py", "match_ids"),
+STAGES = {  # stage -> (module file suffix, function names)
+    "spectral embedding (eigsh)": ("core/spectral.py", ("embed",)),
+    "NJW labels (cluster_qr + k-means)": ("core/spectral.py", ("njw_labels",)),
+    "held-out scores (all candidates)": ("core/heldout.py", ("_score",)),
+    "  of which clone merges": ("core/recluster.py", ("_merge_clones",)),
+    "EM fits (all, incl. held-out)": ("core/contexts.py", ("fit_models",)),
+    "  leave-one-out factors": ("core/contexts.py", ("loo_factors",)),
+    "  forward-backward": ("core/recursion.py", ("forward", "backward")),
+    "  posteriors and M-step": ("core/em_kernels.py", ("posterior_step", "estimate_step")),
+    "meta-state levels": ("core/hierarchy.py", ("meta_levels",)),
+    "id matching (Hungarian)": ("core/tracker.py", ("match_ids",)),
 }
 
 
 def _stage_times(stats: pstats.Stats) -> dict[str, float]:
     out = {}
-    for stage, (suffix, name) in STAGES.items():
+    for stage, (suffix, names) in STAGES.items():
         out[stage] = sum(v[3] for (f, _, n), v in stats.stats.items()
-                         if f.endswith(suffix) and n == name)
+                         if f.endswith(suffix) and n in names)
     return out
 
 
@@ -57,10 +59,13 @@ def profile_job(steps: int = 40000) -> dict:
     prev = lr.models
     out: dict = {"window_transitions": int(len(states) - 1)}
     with threadpool_limits(1):
-        for name, hint, models in (("cold", None, None), ("warm", prev.n_contexts, prev)):
+        for name, hint, models, steady in (("cold", None, None, False),
+                                           ("warm", prev.n_contexts, prev, False),
+                                           ("steady", prev.n_contexts, prev, True)):
             pr = cProfile.Profile()
             pr.enable()
-            part = job.recluster(states, lr.config.n_prototypes, lr.config, hint, models, nbrs)
+            part = job.recluster(states, lr.config.n_prototypes, lr.config, hint, models, nbrs,
+                                 steady=steady)
             match_ids(lr.tables[0], lr.window.ordered()[1][1:], part.labels,
                       part.models.n_contexts)
             pr.disable()
@@ -80,10 +85,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"re-clustering job on a {res['window_transitions']}-transition window "
           "(translate-rotate-3x2), seconds (cumulative, cProfile):")
-    print(f"{'stage':40s} {'cold':>8s} {'warm':>8s}")
+    print(f"{'stage':40s} {'cold':>8s} {'warm':>8s} {'steady':>8s}")
     for stage in ["total_s", *STAGES]:
         label = "whole job" if stage == "total_s" else stage
-        print(f"{label:40s} {res['cold'][stage]:8.3f} {res['warm'][stage]:8.3f}")
+        print(f"{label:40s}" + "".join(f" {res[j][stage]:8.3f}"
+                                       for j in ("cold", "warm", "steady")))
     return 0
 
 

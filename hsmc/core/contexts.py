@@ -26,7 +26,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .em_kernels import COMPILED, loo_kernel, normalize_and_share, scatter_rows
+from .em_kernels import (
+    COMPILED,
+    estimate_step,
+    loo_step,
+    neighbour_arrays,
+    normalize_and_share,
+    posterior_step,
+)
 from .recursion import backward, forward
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
@@ -134,6 +141,8 @@ def estimate_models(
     neighbours: np.ndarray | None = None,
     nb_prior: float = 2.0,
     commands: int = 1,
+    index: EMIndex | None = None,
+    compiled: bool = True,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
@@ -141,7 +150,15 @@ def estimate_models(
     weight of state cur[t] being in c. Rows back off to the context's occupancy, which
     backs off to the global occupancy, so sparse early windows stay well defined. With
     ``neighbours`` (R, m) rows first back off to their neighbours' pooled rows.
+    ``index``: these transitions' :class:`EMIndex` (built with the same neighbours and
+    commands); with it the compiled M-step runs (same bits).
     """
+    w = np.asarray(weights, dtype=float)
+    if index is not None and compiled and COMPILED and len(cur) > 0:
+        trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
+                                     entry_prior=entry_prior, nb_prior=nb_prior)
+        return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
+                             switch=float(switch), commands=int(commands))
     dest = _dest(cur, commands)
     counts, occ, glob = _counts(prev, dest, stay_resp, occ_resp, n_states, commands)
     entry = _entry(occ, glob, entry_prior)
@@ -155,38 +172,60 @@ def estimate_models(
         shared = counts.sum(axis=2, keepdims=True)
         back = (shared + trans_prior * back) / (shared.sum(axis=1, keepdims=True) + trans_prior)
     trans = (counts + trans_prior * back) / (rows + trans_prior)
-    w = np.asarray(weights, dtype=float)
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch),
                          commands=int(commands))
 
 
-class _Index:
-    """Sparse indicators grouping a window's transitions by (prev, cur) pair, by prev and
-    by cur: each leave-one-out count is then one sparse product per EM iteration."""
+class EMIndex:
+    """What every EM iteration over one set of transitions shares: each transition's
+    (prev, cur) pair, row and landing state, the global occupancy and the neighbours'
+    matrix. The sparse indicators of the numpy path (each leave-one-out count is then one
+    sparse product) are built only when that path runs."""
 
     def __init__(self, prev: np.ndarray, cur: np.ndarray, n_states: int,
                  neighbours: np.ndarray | None = None, commands: int = 1) -> None:
-        import scipy.sparse as sp
-
         n = len(cur)
-        rows = n_states * commands
         cur = _dest(cur, commands)
-        cols = np.arange(n)
-        ones = np.ones(n)
-        _, self.pair = np.unique(prev * n_states + cur, return_inverse=True)
-        m = int(self.pair.max()) + 1 if n else 0
-        self.by_pair = sp.csr_matrix((ones, (self.pair, cols)), shape=(m, n))
-        self.by_state = sp.csr_matrix((ones, (cur, cols)), shape=(n_states, n))
-        self.by_prev = sp.csr_matrix((ones, (prev, cols)), shape=(rows, n))
-        self.prev, self.cur = prev, cur  # cur: the sensor state each transition lands in
+        _, pair = np.unique(prev * n_states + cur, return_inverse=True)
+        self.pair = pair.astype(np.int64)
+        self.n_pairs = int(self.pair.max()) + 1 if n else 0
+        self.prev = np.ascontiguousarray(prev, dtype=np.int64)
+        self.cur = np.ascontiguousarray(cur, dtype=np.int64)  # the sensor state landed in
         glob = np.bincount(cur, minlength=n_states).astype(float) + 1.0
         self.glob = glob / glob.sum()
         self.n_states = n_states
         self.commands = commands
         self.nb = neighbour_matrix(neighbours, n_states)
-        if self.nb is not None:  # flat (prev, cur) cell of each pair, for pooled counts
-            self.pair_cell = np.zeros(m, dtype=np.int64)
-            self.pair_cell[self.pair] = prev * n_states + cur
+        self.pair_cell = np.zeros(self.n_pairs, dtype=np.int64)  # flat (prev, cur) cell
+        self.pair_cell[self.pair] = self.prev * n_states + self.cur
+        self.nb_arrays = neighbour_arrays(self.nb)
+        self._sparse = None
+
+    def _indicators(self):
+        if self._sparse is None:
+            import scipy.sparse as sp
+
+            n = len(self.cur)
+            cols, ones = np.arange(n), np.ones(n)
+            self._sparse = (
+                sp.csr_matrix((ones, (self.pair, cols)), shape=(self.n_pairs, n)),
+                sp.csr_matrix((ones, (self.prev, cols)),
+                              shape=(self.n_states * self.commands, n)),
+                sp.csr_matrix((ones, (self.cur, cols)), shape=(self.n_states, n)),
+            )
+        return self._sparse
+
+    @property
+    def by_pair(self):
+        return self._indicators()[0]
+
+    @property
+    def by_prev(self):
+        return self._indicators()[1]
+
+    @property
+    def by_state(self):
+        return self._indicators()[2]
 
     def pooled_counts(self, pair_sum: np.ndarray) -> np.ndarray:
         """(R, P, k) the window's soft counts pooled over each row's neighbours. Transition
@@ -205,7 +244,7 @@ class _Index:
                 / (pooled.sum(axis=1)[self.prev] + nb_prior))
 
 
-def _shared(pair_sum, rows, stay_resp, ix: _Index, back, prior: float) -> np.ndarray:
+def _shared(pair_sum, rows, stay_resp, ix: EMIndex, back, prior: float) -> np.ndarray:
     """With commands, a context's row first backs off to the row of all contexts together
     (leave-one-out): contexts are clones of one shared model that differ only where their
     own data says so. A context then pays nothing for the states it shares with others
@@ -218,7 +257,7 @@ def _shared(pair_sum, rows, stay_resp, ix: _Index, back, prior: float) -> np.nda
 
 
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
-                trans_prior, entry_prior, index: _Index | None = None, nb_prior: float = 2.0,
+                trans_prior, entry_prior, index: EMIndex | None = None, nb_prior: float = 2.0,
                 compiled: bool = True):
     """Stay/switch factors of each transition under models estimated from all the
     OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
@@ -226,25 +265,15 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     log-likelihood an honest score for choosing the number of contexts. ``compiled``:
     the one-pass kernel of :mod:`hsmc.core.em_kernels` (same bits); False runs the numpy
     expression below, its reference."""
-    ix = index or _Index(prev, cur, n_states)
+    ix = index or EMIndex(prev, cur, n_states)
     cur = ix.cur
     glob = ix.glob
-    compiled = compiled and COMPILED and len(cur) > 0
-    if compiled:  # the same sums in the same order as the sparse products, one pass each
-        pair_sum = scatter_rows(ix.pair, stay_resp, ix.by_pair.shape[0])
-        rows = scatter_rows(prev, stay_resp, ix.by_prev.shape[0])
-        occ = scatter_rows(cur, occ_resp, ix.by_state.shape[0])
-    else:
-        pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
-        rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
-        occ = ix.by_state @ occ_resp  # (P, k)
-    if compiled:
-        w = np.asarray(weights, dtype=float)
-        return loo_kernel(ix.pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob,
-                         entry_prior=entry_prior, commands=ix.commands,
-                         pooled=ix.pooled_counts(pair_sum) if ix.nb is not None else None,
-                         nb_prior=nb_prior, trans_prior=trans_prior, switch=switch,
-                         w=w / w.sum())
+    if compiled and COMPILED and len(cur) > 0:  # the same sums in the same order
+        return loo_step(ix, stay_resp, occ_resp, switch=switch, weights=weights,
+                        trans_prior=trans_prior, entry_prior=entry_prior, nb_prior=nb_prior)
+    pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
+    rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
+    occ = ix.by_state @ occ_resp  # (P, k)
     occ_tot = occ.sum(0)
     n_ij = pair_sum[ix.pair] - stay_resp  # (T, k)
     n_i = rows[prev] - stay_resp
@@ -303,11 +332,16 @@ def fit_models(
     tol: float = 1e-4,
     neighbours: np.ndarray | None = None,
     commands: int = 1,
+    index: EMIndex | None = None,
+    compiled: bool = True,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
     Returns the models, the final smoothed posteriors and the log-likelihood per
-    transition (nats).
+    transition (nats). ``index``: the transitions' :class:`EMIndex` when the caller fits
+    the same transitions several times (it depends on them, ``n_states``, ``neighbours``
+    and ``commands`` only). ``compiled``: the kernels of :mod:`hsmc.core.em_kernels`
+    (same bits); False runs numpy only, their reference.
     """
     k = int(labels.max()) + 1
     resp = np.zeros((len(cur), k))
@@ -319,24 +353,34 @@ def fit_models(
     priors = {"trans_prior": trans_prior, "entry_prior": entry_prior}
     ll_old = -np.inf
     ll = -np.inf
-    index = _Index(prev, cur, n_states, neighbours, commands)
+    if index is None:
+        index = EMIndex(prev, cur, n_states, neighbours, commands)
+    a0 = np.full(k, 1.0 / k)
+    n = max(len(cur), 1)
+    fast = compiled and COMPILED and len(cur) > 0
     for _ in range(n_iter):
         stay, sw = loo_factors(
             prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
-            index=index, **priors,
+            index=index, compiled=compiled, **priors,
         )
-        gamma, share, ll = smooth(stay, sw)
-        ll /= max(len(cur), 1)
-        stay_resp = gamma * share
+        if fast:  # smooth() and the updates below in two compiled calls, same bits
+            alpha, logz = forward(stay, sw, a0)
+            gamma, stay_resp, ll, total, per_context = posterior_step(
+                alpha, logz, backward(stay, sw), a0, stay, sw)
+            switched_sum, weights = total, per_context + 1.0
+        else:
+            gamma, share, ll = smooth(stay, sw, compiled=compiled)
+            stay_resp = gamma * share
+            switched = gamma * (1.0 - share)
+            switched_sum, weights = switched.sum(), switched.sum(0) + 1.0
+        ll /= n
         occ = gamma
-        switched = gamma * (1.0 - share)
-        switch = float(np.clip(switched.sum() / max(len(cur), 1), 1e-3, 0.5))
-        weights = switched.sum(0) + 1.0
+        switch = float(np.clip(switched_sum / n, 1e-3, 0.5))
         if ll - ll_old < tol:
             break
         ll_old = ll
     models = estimate_models(
         prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
-        neighbours=neighbours, commands=commands, **priors
+        neighbours=neighbours, commands=commands, index=index, compiled=compiled, **priors
     )
     return models, occ, ll

@@ -20,82 +20,400 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["loo_kernel", "normalize_and_share", "scatter_rows", "COMPILED"]
+__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "normalize_and_share",
+           "posterior_step", "COMPILED"]
 
 
-def _compiled():
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None
+try:
+    from numba import njit
 
-    @njit(cache=True, nogil=True)
-    def loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-            entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot,
-            tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
-        n, k = stay_resp.shape
-        has_nb = pooled.shape[0] > 0
-        for t in range(n):
-            i, j, q = prev[t], cur[t], pair[t]
-            for c in range(k):
-                s = stay_resp[t, c]
-                o = occ_resp[t, c]
-                n_ij = pair_sum[q, c] - s
-                n_i = rows[i, c] - s
-                entry_j = ((occ[j, c] - o) + entry_prior * glob[j]) / (
-                    (occ_tot[c] - o) + entry_prior)
-                if commands > 1:
-                    back = entry_j
-                else:
-                    entry_i = (occ[i, c] + entry_prior * glob[i]) / (occ_tot[c] + entry_prior)
-                    d = 1.0 - entry_i
-                    back = entry_j / (d if d >= 1e-12 or d != d else 1e-12)
-                if has_nb:
-                    back = (pooled[i, j, c] + nb_prior * back) / (pooled_rows[i, c] + nb_prior)
-                if commands > 1:
-                    g_ij = pair_tot[q] - tot[t]
-                    g_i = rows_tot[i] - tot[t]
-                    g_ij = g_ij if g_ij >= 0.0 or g_ij != g_ij else 0.0
-                    g_i = g_i if g_i >= 0.0 or g_i != g_i else 0.0
-                    back = (g_ij + trans_prior * back) / (g_i + trans_prior)
-                n_ij = n_ij if n_ij >= 0.0 or n_ij != n_ij else 0.0
-                n_i = n_i if n_i >= 0.0 or n_i != n_i else 0.0
-                trans = (n_ij + trans_prior * back) / (n_i + trans_prior)
-                out_stay[t, c] = keep * trans
-                out_sw[t, c] = sw_w[c] * entry_j
+    COMPILED = True
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    COMPILED = False
 
-    @njit(cache=True, nogil=True)
-    def shares(gamma, gsum, alpha, a0, stay, sw, share):  # pragma: no cover - compiled
-        n, k = gamma.shape
-        for t in range(n):
-            for c in range(k):
-                gamma[t, c] = gamma[t, c] / gsum[t]
-                before = a0[c] if t == 0 else alpha[t - 1, c]
-                s_part = stay[t, c] * before
-                denom = s_part + sw[t, c]
-                share[t, c] = s_part / denom if denom > 0 else 0.0
+    def njit(*_args, **_kwargs):  # the kernels stay plain Python, and are never called
+        return lambda f: f
 
-    @njit(cache=True, nogil=True)
-    def scatter(idx, vals, out):  # pragma: no cover - compiled
-        for t in range(len(idx)):
-            i = idx[t]
-            for c in range(vals.shape[1]):
-                out[i, c] += vals[t, c]
+# Module-level kernels (not closures): numba's on-disk cache finds a kernel that calls
+# other kernels only when they are globals; a closure recompiles in every process.
 
-    return loo, shares, scatter
+@njit(cache=True, nogil=True)
+def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
+        entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot,
+        tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
+    n, k = stay_resp.shape
+    has_nb = pooled.shape[0] > 0
+    for t in range(n):
+        i, j, q = prev[t], cur[t], pair[t]
+        for c in range(k):
+            s = stay_resp[t, c]
+            o = occ_resp[t, c]
+            n_ij = pair_sum[q, c] - s
+            n_i = rows[i, c] - s
+            entry_j = ((occ[j, c] - o) + entry_prior * glob[j]) / (
+                (occ_tot[c] - o) + entry_prior)
+            if commands > 1:
+                back = entry_j
+            else:
+                entry_i = (occ[i, c] + entry_prior * glob[i]) / (occ_tot[c] + entry_prior)
+                d = 1.0 - entry_i
+                back = entry_j / (d if d >= 1e-12 or d != d else 1e-12)
+            if has_nb:
+                back = (pooled[i, j, c] + nb_prior * back) / (pooled_rows[i, c] + nb_prior)
+            if commands > 1:
+                g_ij = pair_tot[q] - tot[t]
+                g_i = rows_tot[i] - tot[t]
+                g_ij = g_ij if g_ij >= 0.0 or g_ij != g_ij else 0.0
+                g_i = g_i if g_i >= 0.0 or g_i != g_i else 0.0
+                back = (g_ij + trans_prior * back) / (g_i + trans_prior)
+            n_ij = n_ij if n_ij >= 0.0 or n_ij != n_ij else 0.0
+            n_i = n_i if n_i >= 0.0 or n_i != n_i else 0.0
+            trans = (n_ij + trans_prior * back) / (n_i + trans_prior)
+            out_stay[t, c] = keep * trans
+            out_sw[t, c] = sw_w[c] * entry_j
+
+@njit(cache=True, nogil=True)
+def _k_shares(gamma, gsum, alpha, a0, stay, sw, share):  # pragma: no cover - compiled
+    n, k = gamma.shape
+    for t in range(n):
+        for c in range(k):
+            gamma[t, c] = gamma[t, c] / gsum[t]
+            before = a0[c] if t == 0 else alpha[t - 1, c]
+            s_part = stay[t, c] * before
+            denom = s_part + sw[t, c]
+            share[t, c] = s_part / denom if denom > 0 else 0.0
+
+@njit(cache=True, nogil=True)
+def _k_scatter(idx, vals, out):  # pragma: no cover - compiled
+    # sums of the rows of vals grouped by idx, added in transition order: the bits of
+    # the sparse indicator product (whose rows hold their transitions in that order)
+    for t in range(len(idx)):
+        i = idx[t]
+        for c in range(vals.shape[1]):
+            out[i, c] += vals[t, c]
 
 
-_LOO, _SHARES, _SCATTER = _compiled() or (None, None, None)
-COMPILED = _LOO is not None
+# numpy's own summation orders, so sums taken here keep numpy's bits: a contiguous
+# run is summed pairwise (8 accumulators per block of up to 128, halves above that);
+# a reduction over an outer axis adds the rows in order
+@njit(cache=True, nogil=True)
+def _k_block(a, lo, n):  # pragma: no cover - compiled
+    # numpy's pairwise_sum for n <= 128: 8 accumulators, combined as a tree
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
 
 
-def scatter_rows(idx: np.ndarray, vals: np.ndarray, n_rows: int) -> np.ndarray:
-    """(n_rows, k) sums of the rows of ``vals`` (T, k) grouped by ``idx`` (T,), added in
-    transition order: the same bits as the sparse indicator product it replaces (whose
-    rows hold their transitions in that order), without the product's overhead."""
-    out = np.zeros((n_rows, vals.shape[1]))
-    _SCATTER(idx, np.ascontiguousarray(vals, dtype=float), out)
+@njit(cache=True, nogil=True)
+def _k_pairwise(a, lo, n):  # pragma: no cover - compiled
+    # numpy's pairwise_sum of a[lo:lo + n]: above 128 it halves (at a multiple of 8) and
+    # adds the halves' sums. Walked with explicit stacks (numba's cache cannot hold a
+    # recursive kernel): left half first, then the right, then left + right
+    if n <= 128:
+        return _k_block(a, lo, n)
+    span_lo, span_n = np.empty(128, np.int64), np.empty(128, np.int64)
+    phase, vals = np.empty(128, np.int64), np.empty(128)
+    top, nv = 1, 0
+    span_lo[0], span_n[0], phase[0] = lo, n, 0
+    while top > 0:
+        top -= 1
+        s_lo, s_n, ph = span_lo[top], span_n[top], phase[top]
+        if s_n <= 128:
+            vals[nv] = _k_block(a, s_lo, s_n)
+            nv += 1
+        elif ph == 1:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+        else:
+            n2 = s_n // 2
+            n2 -= n2 % 8
+            span_lo[top], span_n[top], phase[top] = s_lo, s_n, 1
+            span_lo[top + 1], span_n[top + 1], phase[top + 1] = s_lo + n2, s_n - n2, 0
+            span_lo[top + 2], span_n[top + 2], phase[top + 2] = s_lo, n2, 0
+            top += 3
+    return vals[0]
+
+
+@njit(cache=True, nogil=True)
+def _k_row_sum(x, t, k):  # pragma: no cover - compiled
+    # _k_pairwise(x[t], 0, k) for rows of up to 128, without the call
+    if k < 8:
+        res = 0.0
+        for j in range(k):
+            res += x[t, j]
+        return res
+    if k > 128:
+        return _k_pairwise(x[t], 0, k)
+    r0, r1, r2, r3 = x[t, 0], x[t, 1], x[t, 2], x[t, 3]
+    r4, r5, r6, r7 = x[t, 4], x[t, 5], x[t, 6], x[t, 7]
+    i = 8
+    while i < k - (k % 8):
+        r0 += x[t, i]
+        r1 += x[t, i + 1]
+        r2 += x[t, i + 2]
+        r3 += x[t, i + 3]
+        r4 += x[t, i + 4]
+        r5 += x[t, i + 5]
+        r6 += x[t, i + 6]
+        r7 += x[t, i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < k:
+        res += x[t, i]
+        i += 1
+    return res
+
+@njit(cache=True, nogil=True)
+def _k_row_sums(x):  # pragma: no cover - compiled
+    # x.sum(axis=1) of a C-contiguous (n, k) array
+    n, k = x.shape
+    out = np.empty(n)
+    for t in range(n):
+        out[t] = _k_row_sum(x, t, k)
     return out
+
+@njit(cache=True, nogil=True)
+def _k_outer_sums(x):  # pragma: no cover - compiled
+    # x.sum(axis=1) of a C-contiguous (a, b, c) array (x.sum(0) of (b, c): a = 1);
+    # with c == 1 the summed axis is contiguous and numpy sums it pairwise
+    a, b, c = x.shape
+    out = np.zeros((a, c))
+    for i in range(a):
+        if c == 1:
+            out[i, 0] = _k_pairwise(np.ascontiguousarray(x[i, :, 0]), 0, b)
+            continue
+        for j in range(b):
+            for q in range(c):
+                out[i, q] += x[i, j, q]
+    return out
+
+@njit(cache=True, nogil=True)
+def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
+    # scipy's csr_matvecs: A @ x for a dense (n, m) x, rows accumulated from zero
+    out = np.zeros((len(ptr) - 1, x.shape[1]))
+    for i in range(len(ptr) - 1):
+        for jj in range(ptr[i], ptr[i + 1]):
+            j, a = idx[jj], val[jj]
+            for col in range(x.shape[1]):
+                out[i, col] += a * x[j, col]
+    return out
+
+@njit(cache=True, nogil=True)
+def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
+                  t_ptr, t_row, t_val):  # pragma: no cover - compiled
+    # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours
+    k, p = pair_sum.shape[1], n_states
+    if commands == 1:
+        # A @ counts touching only the observed pairs: pair q, a cell (m, j), adds to
+        # row i for every i that has m as a neighbour (``t_*``: A's columns). Pairs
+        # come in increasing m, so each (i, j) cell adds its terms in A's row order,
+        # and a skipped zero term would have added +0.0: csr_apply's bits
+        out = np.zeros((n_rows, p, k))
+        for q in range(len(pair_cell)):
+            m, j = pair_cell[q] // p, pair_cell[q] % p
+            for e in range(t_ptr[m], t_ptr[m + 1]):
+                i, a = t_row[e], t_val[e]
+                for c in range(k):
+                    out[i, j, c] += a * pair_sum[q, c]
+        return out
+    counts = np.zeros((n_rows * p, k))
+    for q in range(len(pair_cell)):
+        for c in range(k):
+            counts[pair_cell[q], c] = pair_sum[q, c]
+    flat = counts.reshape(p, commands, p * k)
+    per_state = _k_outer_sums(flat)  # (P, P k)
+    near = per_state + _k_csr_apply(ptr, idx, val, per_state)
+    out3 = np.empty((p, commands, p * k))
+    for s in range(p):
+        for u in range(commands):
+            for col in range(p * k):
+                out3[s, u, col] = near[s, col] - flat[s, u, col]
+    return out3.reshape(n_rows, p, k)
+
+@njit(cache=True, nogil=True)
+def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
+             has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, weights,
+             entry_prior, trans_prior, nb_prior):  # pragma: no cover - compiled
+    # contexts.loo_factors (compiled): the sums, the pooled counts and the factors
+    n, k = stay_resp.shape
+    p = len(glob)
+    pair_sum, rows, occ = np.zeros((n_pairs, k)), np.zeros((n_rows, k)), np.zeros((p, k))
+    _k_scatter(pair, stay_resp, pair_sum)
+    _k_scatter(prev, stay_resp, rows)
+    _k_scatter(cur, occ_resp, occ)
+    if has_nb:
+        pooled = _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val,
+                               t_ptr, t_row, t_val)
+        pooled_rows = _k_outer_sums(pooled)
+    else:
+        pooled, pooled_rows = np.zeros((0, 0, 0)), np.zeros((0, 0))
+    if commands > 1:
+        tot, pair_tot, rows_tot = _k_row_sums(stay_resp), _k_row_sums(pair_sum), _k_row_sums(rows)
+    else:
+        tot = pair_tot = rows_tot = np.zeros(0)
+    w = weights / _k_pairwise(weights, 0, k)
+    out_stay, out_sw = np.empty((n, k)), np.empty((n, k))
+    occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
+    _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
+        entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot, tot,
+        trans_prior, 1.0 - switch, switch * w, out_stay, out_sw)
+    return out_stay, out_sw
+
+@njit(cache=True, nogil=True)
+def _k_posterior_step(alpha, logz, beta, a0, stay, sw):  # pragma: no cover - compiled
+    # contexts.smooth's tail and fit_models' update of the responsibilities, one pass
+    n, k = alpha.shape
+    gamma, stay_resp, switched = np.empty((n, k)), np.empty((n, k)), np.empty((n, k))
+    per_context = np.zeros(k)
+    for t in range(n):
+        for c in range(k):
+            gamma[t, c] = alpha[t, c] * beta[t, c]
+        gsum = _k_row_sum(gamma, t, k)
+        for c in range(k):
+            g = gamma[t, c] / gsum
+            gamma[t, c] = g
+            before = a0[c] if t == 0 else alpha[t - 1, c]
+            s_part = stay[t, c] * before
+            denom = s_part + sw[t, c]
+            share = s_part / denom if denom > 0 else 0.0
+            stay_resp[t, c] = g * share
+            switched[t, c] = g * (1.0 - share)
+            per_context[c] += switched[t, c]
+    if k == 1:
+        per_context[0] = _k_pairwise(switched[:, 0], 0, n)
+    total = _k_pairwise(switched.ravel(), 0, n * k)
+    return gamma, stay_resp, _k_pairwise(logz, 0, n), total, per_context
+
+@njit(cache=True, nogil=True)
+def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
+                  has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, entry_prior,
+                  trans_prior, nb_prior):  # pragma: no cover - compiled
+    # contexts.estimate_models (compiled): the same sums in numpy's order
+    n, k = stay_resp.shape
+    p = len(glob)
+    pair_sum, occ = np.zeros((n_pairs, k)), np.zeros((p, k))
+    _k_scatter(pair, stay_resp, pair_sum)
+    _k_scatter(cur, occ_resp, occ)
+    counts = np.zeros((n_rows * p, k))
+    for q in range(n_pairs):
+        for c in range(k):
+            counts[pair_cell[q], c] = pair_sum[q, c]
+    counts3 = counts.reshape(n_rows, p, k)
+    occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
+    entry = np.empty((p, k))
+    for j in range(p):
+        for c in range(k):
+            entry[j, c] = (occ[j, c] + entry_prior * glob[j]) / (occ_tot[c] + entry_prior)
+    rows = _k_outer_sums(counts3)
+    if commands > 1:
+        back = np.empty((n_rows, p, k))
+        for i in range(n_rows):
+            back[i] = entry
+    else:  # entry without the row's own state, renormalized
+        back = np.empty((p, p, k))
+        for i in range(p):
+            back[i] = entry
+            for c in range(k):
+                back[i, i, c] = 0.0
+        norm = _k_outer_sums(back)
+        for i in range(p):
+            for j in range(p):
+                for c in range(k):
+                    back[i, j, c] = back[i, j, c] / norm[i, c]
+    if has_nb:
+        pooled = _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val,
+                               t_ptr, t_row, t_val)
+        pooled_rows = _k_outer_sums(pooled)
+        for i in range(n_rows):
+            for j in range(p):
+                for c in range(k):
+                    back[i, j, c] = ((pooled[i, j, c] + nb_prior * back[i, j, c])
+                                     / (pooled_rows[i, c] + nb_prior))
+    if commands > 1:  # clones of one shared model
+        shared = _k_row_sums(counts)  # (R P,): counts.sum(axis=2)
+        shared_rows = np.empty(n_rows)
+        for i in range(n_rows):
+            shared_rows[i] = _k_pairwise(shared, i * p, p)
+        for i in range(n_rows):
+            for j in range(p):
+                for c in range(k):
+                    back[i, j, c] = ((shared[i * p + j] + trans_prior * back[i, j, c])
+                                     / (shared_rows[i] + trans_prior))
+    trans = np.empty((n_rows, p, k))
+    for i in range(n_rows):
+        for j in range(p):
+            for c in range(k):
+                trans[i, j, c] = ((counts3[i, j, c] + trans_prior * back[i, j, c])
+                                  / (rows[i, c] + trans_prior))
+    return trans, entry
+
+
+
+
+def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
+             weights: np.ndarray, trans_prior: float, entry_prior: float,
+             nb_prior: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`hsmc.core.contexts.loo_factors` in one compiled call (callers check
+    ``COMPILED``): the soft counts, their neighbours' pooled rows and the factors, with
+    every sum in numpy's order, so the same bits. ``ix``: the transitions'
+    :class:`hsmc.core.contexts.EMIndex`."""
+    c = np.ascontiguousarray
+    return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands, ix.glob,
+                     int(ix.commands), c(stay_resp, dtype=float), c(occ_resp, dtype=float),
+                     ix.nb is not None, ix.pair_cell, *ix.nb_arrays, float(switch),
+                     c(weights, dtype=float), float(entry_prior), float(trans_prior),
+                     float(nb_prior))
+
+
+def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prior: float,
+                  entry_prior: float, nb_prior: float) -> tuple[np.ndarray, np.ndarray]:
+    """The M-step of :func:`hsmc.core.contexts.estimate_models` in one compiled call:
+    ``trans`` (R, P, k) and ``entry`` (P, k), the same bits."""
+    c = np.ascontiguousarray
+    return _k_estimate_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
+                          ix.glob, int(ix.commands), c(stay_resp, dtype=float),
+                          c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
+                          *ix.nb_arrays, float(entry_prior), float(trans_prior),
+                          float(nb_prior))
+
+
+def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
+    """The neighbours' CSR matrix as the kernels read it: its rows (indptr, indices, data)
+    and its columns (the same, of its transpose). Empty without neighbours."""
+    if nb is None:
+        e = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
+        return e + e
+    if not nb.has_canonical_format:  # the sparse pooling relies on sorted, summed rows
+        nb = nb.copy()
+        nb.sum_duplicates()
+    t = nb.T.tocsr()
+    t.sort_indices()
+    return (nb.indptr.astype(np.int64), nb.indices.astype(np.int64), nb.data,
+            t.indptr.astype(np.int64), t.indices.astype(np.int64), t.data)
+
+
+def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
+                   stay: np.ndarray, sw: np.ndarray):
+    """After the forward and backward passes of an EM iteration, in one compiled call:
+    the posteriors, the within-context responsibilities, the total log-likelihood, and
+    the switched mass in all and per context (``fit_models``' numpy steps, same bits)."""
+    c = np.ascontiguousarray
+    return _k_posterior_step(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw))
 
 
 def normalize_and_share(gamma: np.ndarray, alpha: np.ndarray, a0: np.ndarray,
@@ -105,32 +423,5 @@ def normalize_and_share(gamma: np.ndarray, alpha: np.ndarray, a0: np.ndarray,
     gsum = gamma.sum(axis=1)
     share = np.empty_like(gamma)
     c = np.ascontiguousarray
-    _SHARES(gamma, gsum, c(alpha), c(a0, dtype=float), c(stay), c(sw), share)
+    _k_shares(gamma, gsum, c(alpha), c(a0, dtype=float), c(stay), c(sw), share)
     return share
-
-
-def loo_kernel(pair, prev, cur, pair_sum, rows, occ, stay_resp, occ_resp, glob, *,
-               entry_prior: float, commands: int, pooled: np.ndarray | None,
-               nb_prior: float, trans_prior: float, switch: float,
-               w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Stay and switch factors (T, k) in one compiled pass (callers check ``COMPILED``
-    and otherwise run the numpy expression). ``pooled``: the neighbours' pooled counts
-    (R, P, k), or None without neighbours. ``w``: the normalized switch weights."""
-    n, k = stay_resp.shape
-    c = np.ascontiguousarray
-    stay_resp, occ_resp = c(stay_resp, dtype=float), c(occ_resp, dtype=float)
-    if commands > 1:  # numpy's own sums (their order is numpy's, not a loop's)
-        tot = stay_resp.sum(1)
-        pair_tot, rows_tot = pair_sum.sum(1), rows.sum(1)
-    else:
-        tot = pair_tot = rows_tot = np.zeros(0)
-    if pooled is None:
-        pooled, pooled_rows = np.zeros((0, 0, 0)), np.zeros((0, 0))
-    else:
-        pooled_rows = pooled.sum(axis=1)
-    out_stay, out_sw = np.empty((n, k)), np.empty((n, k))
-    _LOO(pair, prev, cur, c(pair_sum), c(rows), c(occ), c(occ.sum(0)), stay_resp, occ_resp,
-         glob, float(entry_prior), int(commands), c(pooled), c(pooled_rows), float(nb_prior),
-         pair_tot, rows_tot, tot, float(trans_prior), 1.0 - float(switch),
-         c(switch * w), out_stay, out_sw)
-    return out_stay, out_sw

@@ -12,7 +12,7 @@ however the samples were batched.
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -382,6 +382,9 @@ class Learner:
                                             int(g.max()) + 1)
             tables.append(tab)
             events.append((lv + 1, new_l, ret_l))
+        if part.embedding is None and self.partition is not None:  # a steady re-fit:
+            part = replace(part, embedding=self.partition.embedding,  # same contexts, the
+                           node_labels=self.partition.node_labels)  # last spectral view
         self.partition = part
         self.tables = tables
         self.cusum = 0.0

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import LearnerConfig
-from .contexts import ContextModels, fit_models, smooth
+from .contexts import ContextModels, EMIndex, smooth
+from .heldout import Scorer, dense, fit_labels, not_worse
 from .hierarchy import meta_levels
-from .recursion import forward
 from .segments import segment_features, segment_labels
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
@@ -38,74 +38,7 @@ class Partition:
     info: dict = field(default_factory=dict)
 
 
-def _fit(prev, cur, labels, n_states, p: LearnerConfig, n_iter: int | None = None,
-         nbrs: np.ndarray | None = None):
-    return fit_models(
-        prev,
-        cur,
-        labels,
-        n_states,
-        n_iter=n_iter or p.em_iter,
-        trans_prior=p.row_prior,
-        entry_prior=p.entry_prior,
-        neighbours=nbrs,
-        commands=p.commands,
-    )
-
-
-def _dense(labels: np.ndarray) -> np.ndarray:
-    out = np.full(len(labels), -1, dtype=np.int64)
-    ok = labels >= 0
-    _, out[ok] = np.unique(labels[ok], return_inverse=True)
-    return out
-
-
-def _folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Training indices and held-out spans of transitions 0..n-1: every fourth chunk of
-    ``chunk`` transitions is held out. Interleaved, so data that is recent in the window
-    (a context that appeared since the last change) is in the training part and in the
-    held-out part alike, and a window that spans a change is judged on both sides of it."""
-    chunk = max(1, min(chunk, n // 8 or 1))
-    test = [(a, min(a + chunk, n)) for a in range(3 * chunk, n, 4 * chunk)]
-    keep = np.ones(n, dtype=bool)
-    for a, b in test:
-        keep[a:b] = False
-    return np.flatnonzero(keep), test
-
-
-def _heldout_index(n: int) -> np.ndarray:
-    """Transition indices of the held-out spans of :func:`_folds`, in :func:`_heldout`'s
-    order."""
-    _, test = _folds(n)
-    return np.concatenate([np.arange(a, b) for a, b in test]) if test else np.zeros(0, int)
-
-
-def _heldout(states, labels, n_states, p: LearnerConfig, nbrs=None) -> np.ndarray:
-    """Per-transition log-likelihood of held-out quarters of the window (see
-    :func:`_folds`) under models fitted on the rest, seeded by ``labels`` of the training
-    transitions: contexts are judged by how well they predict."""
-    prev, cur = states[:-1], states[1:]
-    train, test = _folds(len(cur))
-    labels = _dense(labels[train])
-    if labels.max() < 0:
-        return np.full(len(cur) - len(train), -np.inf)
-    models, _, _ = _fit(prev[train], cur[train], labels, n_states, p, n_iter=p.em_iter_search,
-                        nbrs=nbrs)
-    k = models.n_contexts
-    out = []
-    for a, b in test:
-        stay, sw = models.factors(prev[a:b], cur[a:b])
-        out.append(forward(stay, sw, np.full(k, 1.0 / k))[1])
-    return np.concatenate(out)
-
-
-def _not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
-    """One-standard-error rule on paired per-transition log-likelihoods."""
-    diff = ref - new
-    return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
-
-
-def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig, nbrs=None):
+def _merge_clones(score: Scorer, gamma: np.ndarray, entry: np.ndarray):
     """Merge pairs of contexts that cover overlapping states when the merged model
     predicts the held-out quarter at least as well: a curve cut into two pieces by an
     unlucky seeding is one contingency (pooling its data then predicts better), while
@@ -121,17 +54,16 @@ def _merge_clones(states, gamma, entry, n_states, p: LearnerConfig, nbrs=None):
     )
     if not pairs:
         return labels, []
-    ref = _heldout(states, labels, n_states, p, nbrs)
-    test = _heldout_index(len(states) - 1)
+    ref = score(labels)
     merged = []
     for a, b in pairs:
         trial = np.where(labels == b, a, labels)
-        score = _heldout(states, trial, n_states, p, nbrs)
+        got = score(trial)
         # judged where the pair lives: elsewhere the two fits differ only by EM noise,
         # which would decide for a pair of small (recent) contexts
-        mine = np.isin(labels[test], (a, b))
-        if mine.any() and score[mine].mean() >= ref[mine].mean() and len(merged) < k - 1:
-            labels, ref = trial, score
+        mine = np.isin(labels[score.test], (a, b))
+        if mine.any() and got[mine].mean() >= ref[mine].mean() and len(merged) < k - 1:
+            labels, ref = trial, got
             merged.append((int(a), int(b)))
     return labels, merged
 
@@ -167,16 +99,17 @@ def _search_k(
     if parsimony:
         for k in range(best - 1, 0, -1):
             f(k)
-            if not _not_worse(logs[k], logs[best]):
+            if not not_worse(logs[k], logs[best]):
                 break
             chosen = k
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
-def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
+def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
-    fixed or chosen by held-out prediction. Returns labels, k, the embedding, the graph,
-    each transition's node and the held-out scores of the k tried."""
+    fixed or chosen by held-out prediction (``heldout``, a scorer of these states).
+    Returns labels, k, the embedding, the graph, each transition's node and the held-out
+    scores of the k tried."""
     # with commands the graph is over sensor states: which reading follows which is what
     # the contexts' manifolds are made of; the command only says how fast one moves on it
     graph, node = transition_graph(states // p.commands, n_states)
@@ -203,7 +136,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
     def score(k: int) -> np.ndarray:
         best = None
         for lab in candidates(k):
-            ll = _heldout(states, lab, n_states, p, neighbours)
+            ll = heldout(lab)
             if best is None or ll.mean() > best.mean():
                 best, picked[k] = ll, lab
         return best
@@ -215,7 +148,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, neighbours):
             score(k)
     else:
         k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony)
-    labels = _dense(picked[k] if k in picked else node_labels(k)[node])
+    labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
     return labels, k, emb, graph, node, scores
@@ -226,10 +159,12 @@ def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours)
     transitions (those since a detected change), clustered on their own: a context that
     appeared since the change is seeded from its own data instead of being outvoted by
     the rest of the window. Clones of old contexts are merged back later."""
-    sub, *_ = _spectral_labels(states[-(recent + 1):], n_states, p, None, neighbours)
+    sub_states = states[-(recent + 1):]
+    sub, *_ = _spectral_labels(sub_states, n_states, p, None,
+                               Scorer(sub_states, n_states, p, neighbours))
     out = warm.copy()
     out[-recent:] = int(warm.max()) + 1 + sub
-    return _dense(out)
+    return dense(out)
 
 
 def recluster(
@@ -251,40 +186,48 @@ def recluster(
     ``recent``: transitions since a detected change (at the end of the window).
     ``steady``: the world has not changed since a partition that held (no change
     detected, the window full): the contexts in effect are re-fitted to the window and
-    nothing else is searched (no candidate k, no fresh seeds, no clone merges), which is
-    most of a job's cost. The learner asks for it; the change detector, a partition
-    that moved, or a window still growing bring the full search back."""
+    nothing else is searched (no candidate k, no fresh seeds, no clone merges, no
+    spectral embedding), which is most of a job's cost. Its partition has no embedding
+    (``embedding`` None) when it keeps the contexts' count: the learner then keeps the
+    previous one for the views. The learner asks for a steady job; the change detector,
+    a partition that moved, or a window still growing bring the full search back."""
     prev, cur = states[:-1], states[1:]
     usable = prev_models is not None and not p.k and prev_models.n_states == n_states
     steady = steady and usable
-    if steady:
+    if steady:  # no spectral step: the views keep the embedding of the last full job
         graph, node = transition_graph(states // p.commands, n_states)
-        emb = embed(graph, p.k_max + 1, seed=p.seed)  # for the views; cheap
-        labels = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
-        info: dict = {"eigenvalues": emb.values.tolist(), "steady": True}
+        emb = None
+        labels = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+        info: dict = {"steady": True}
     else:
+        heldout = Scorer(states, n_states, p, neighbours)
         labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
-                                                               neighbours)
+                                                               heldout)
         info = {"eigenvalues": emb.values.tolist()}
         if scores:
             info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
     if usable and not steady:
-        warm = _dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
-        fresh_score = _heldout(states, labels, n_states, p, neighbours)
-        warm_score = _heldout(states, warm, n_states, p, neighbours)
+        warm = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+        fresh_score = heldout(labels)  # the chosen k's score: looked up
+        warm_score = heldout(warm)
         # the contexts in effect stay unless a fresh partition predicts clearly better
         # (by more than one paired standard error): a near tie must not flip the model
-        better = _not_worse(warm_score, fresh_score)
+        better = not_worse(warm_score, fresh_score)
         info["warm_start"] = bool(better)
         best, best_score = (warm, warm_score) if better else (labels, fresh_score)
         if recent and 200 <= recent < len(cur) // 2:
             combo = _with_recent(warm, states, recent, n_states, p, neighbours)
-            combo_score = _heldout(states, combo, n_states, p, neighbours)
-            info["recent"] = bool(not _not_worse(best_score, combo_score))
+            combo_score = heldout(combo)
+            info["recent"] = bool(not not_worse(best_score, combo_score))
             if info["recent"]:
                 best = combo
         labels = best
-    models, gamma, ll = _fit(prev, cur, labels, n_states, p, nbrs=neighbours)
+    index = EMIndex(prev, cur, n_states, neighbours, p.commands)  # for every final fit
+
+    def fit(lab: np.ndarray):
+        return fit_labels(prev, cur, lab, n_states, p, nbrs=neighbours, index=index)
+
+    models, gamma, ll = fit(labels)
     share = gamma.mean(0)
     keep = share >= p.min_share
     if recent and not steady:  # a context that appeared since the change holds little of
@@ -292,17 +235,16 @@ def recluster(
     if keep.sum() > p.k_max:  # old contexts plus fresh ones since a change: the largest
         keep &= share >= np.sort(share)[-p.k_max]  # k_max stay, so k stays bounded
     if not p.k and not keep.all() and keep.any():  # prune contexts that explain ~nothing
-        models, gamma, ll = _fit(prev, cur, gamma[:, keep].argmax(1), n_states, p,
-                                 nbrs=neighbours)
+        models, gamma, ll = fit(gamma[:, keep].argmax(1))
     if not p.k and not steady:
-        merged_labels, merges = _merge_clones(states, gamma, models.entry, n_states, p,
-                                              neighbours)
+        merged_labels, merges = _merge_clones(heldout, gamma, models.entry)
         info["merges"] = merges
         if merges:
-            models, gamma, ll = _fit(prev, cur, _dense(merged_labels), n_states, p,
-                                     nbrs=neighbours)
+            models, gamma, ll = fit(dense(merged_labels))
     labels = gamma.argmax(1)
     k = models.n_contexts
+    if emb is None and k != prev_models.n_contexts:  # a steady re-fit pruned a context:
+        emb = embed(graph, p.k_max + 1, seed=p.seed)  # the old view no longer fits
     maps = meta_levels(labels, k, p.n_levels, p.meta_threshold)
     info.update(k=int(k), loglik=float(ll), switch=float(models.switch))
     votes = np.zeros((graph.shape[0], k))

@@ -83,7 +83,7 @@ def _compiled():
     try:
         from numba import njit
     except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None, None
+        return None
 
     # nogil: the re-clustering job runs these in a thread next to the receive path, which
     # must not wait for the GIL while a long recursion runs. cache: no compile at start-up.
@@ -134,10 +134,50 @@ def _compiled():
                 return out, logz, t
         return out, logz, -1
 
-    return loop, chain
+    @njit(cache=True, nogil=True)
+    def switching(stay, sw, x0):  # pragma: no cover - compiled
+        # ``loop(stay, sw, ones, x0)`` without the (T, k) array of ones: d[t, j] * x[j]
+        # is 1.0 * x[j], the same bits
+        n, k = stay.shape
+        out, logz, x, y = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k)
+        for t in range(n):
+            dx = 0.0
+            for j in range(k):
+                dx += 1.0 * x[j]
+            for j in range(k):
+                y[j] = stay[t, j] * x[j] + sw[t, j] * dx
+            if not settle(y, x, out, logz, t):
+                return out, logz, t
+        return out, logz, -1
+
+    @njit(cache=True, nogil=True)
+    def smoother(stay, sw, start):  # pragma: no cover - compiled
+        # ``loop`` over the reversed factors (a = stay, c = 1, d = sw, one step later),
+        # walked backwards in place: the same operations without the reversed copies
+        n, k = stay.shape
+        beta, x, y = np.empty((n, k)), start.copy(), np.empty(k)
+        for j in range(k):
+            beta[n - 1, j] = start[j]
+        for t in range(n - 2, -1, -1):
+            dx = 0.0
+            for j in range(k):
+                dx += sw[t + 1, j] * x[j]
+            for j in range(k):
+                y[j] = stay[t + 1, j] * x[j] + 1.0 * dx
+            s = 0.0
+            for j in range(k):
+                s += y[j]
+            if not s > 0.0:
+                return beta, t
+            for j in range(k):
+                x[j] = y[j] / s
+                beta[t, j] = x[j]
+        return beta, -1
+
+    return loop, chain, switching, smoother
 
 
-_NB_LOOP, _NB_CHAIN = _compiled()
+_NB_LOOP, _NB_CHAIN, _NB_FORWARD, _NB_BACKWARD = _compiled() or (None, None, None, None)
 COMPILED = _NB_LOOP is not None  # numba kernels in use (False: the numpy fallbacks)
 
 
@@ -166,9 +206,14 @@ def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray):
     prior. Returns the normalized posteriors (T, k) and the log normalizers (T,), whose
     values are log P(observation_t | observations before t).
     """
-    stay = np.asarray(stay, dtype=float)
-    ones = np.ones_like(stay)
-    return _run(stay, np.asarray(switch, dtype=float), ones, np.asarray(alpha0, dtype=float))
+    stay = np.ascontiguousarray(stay, dtype=float)
+    switch = np.ascontiguousarray(switch, dtype=float)
+    if _NB_FORWARD is not None:
+        out, logz, bad = _NB_FORWARD(stay, switch, np.ascontiguousarray(alpha0, dtype=float))
+        if bad >= 0:
+            raise _underflow()
+        return out, logz
+    return _run(stay, switch, np.ones_like(stay), np.asarray(alpha0, dtype=float))
 
 
 def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
@@ -180,11 +225,17 @@ def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
     n, k = stay.shape
     if n == 0:
         return np.empty((0, k))
+    start = np.full(k, 1.0 / k)
+    if _NB_BACKWARD is not None:
+        beta, bad = _NB_BACKWARD(np.ascontiguousarray(stay),
+                                 np.ascontiguousarray(switch, dtype=float), start)
+        if bad >= 0:
+            raise _underflow()
+        return beta
     # beta_{t-1} = stay_t * beta_t + 1 * (switch_t . beta_t), run in reverse time.
     a = stay[::-1][:-1]
     d = np.asarray(switch, dtype=float)[::-1][:-1]
     c = np.ones_like(a)
-    start = np.full(k, 1.0 / k)
     if len(a) == 0:
         return start[None, :]
     rev, _ = _run(a, c, d, start)

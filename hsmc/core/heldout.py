@@ -1,0 +1,108 @@
+"""Held-out scoring of candidate partitions inside one re-clustering job.
+
+A candidate labelling of the window's transitions seeds EM on the training part of the
+window, and the fitted models are judged by how well they predict the held-out part:
+contexts are worth having when they predict. One job scores many candidates on the same
+window (each k, the contexts in effect, fresh contexts since a change, every clone
+merge), so a :class:`Scorer` builds the split and the training transitions' count index
+once, and a labelling scored twice (the chosen k's labels are compared again with the
+contexts in effect) is looked up instead of fitted again.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import LearnerConfig
+from .contexts import ContextModels, EMIndex, fit_models
+from .recursion import filter_chain
+
+__all__ = ["Scorer", "dense", "fit_labels", "folds", "heldout_index", "not_worse"]
+
+
+def dense(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 0..k-1 in order (-1, unknown, stays -1)."""
+    out = np.full(len(labels), -1, dtype=np.int64)
+    ok = labels >= 0
+    _, out[ok] = np.unique(labels[ok], return_inverse=True)
+    return out
+
+
+def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int | None = None,
+               nbrs: np.ndarray | None = None, index: EMIndex | None = None):
+    """EM of the switching model seeded by ``labels``, with the learner's priors."""
+    return fit_models(prev, cur, labels, n_states, n_iter=n_iter or p.em_iter,
+                      trans_prior=p.row_prior, entry_prior=p.entry_prior, neighbours=nbrs,
+                      commands=p.commands, index=index)
+
+
+def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Training indices and held-out spans of transitions 0..n-1: every fourth chunk of
+    ``chunk`` transitions is held out. Interleaved, so data that is recent in the window
+    (a context that appeared since the last change) is in the training part and in the
+    held-out part alike, and a window that spans a change is judged on both sides of it."""
+    chunk = max(1, min(chunk, n // 8 or 1))
+    test = [(a, min(a + chunk, n)) for a in range(3 * chunk, n, 4 * chunk)]
+    keep = np.ones(n, dtype=bool)
+    for a, b in test:
+        keep[a:b] = False
+    return np.flatnonzero(keep), test
+
+
+def heldout_index(n: int) -> np.ndarray:
+    """Transition indices of the held-out spans of :func:`folds`, in the order of the
+    scores a :class:`Scorer` returns."""
+    _, test = folds(n)
+    return np.concatenate([np.arange(a, b) for a, b in test]) if test else np.zeros(0, int)
+
+
+def not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
+    """One-standard-error rule on paired per-transition log-likelihoods."""
+    diff = ref - new
+    return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
+
+
+def _spans_loglik(models: ContextModels, prev, dest, spans) -> np.ndarray:
+    """Per-transition predictive log-likelihood of each held-out span, the filter
+    restarted from a uniform belief at the start of every span."""
+    k = models.n_contexts
+    x0 = np.full(k, 1.0 / k)
+    out = [filter_chain(models.trans, models.entry, models.weights, models.switch,
+                        prev[a:b], dest[a:b], x0)[1] for a, b in spans]
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+class Scorer:
+    """Held-out log-likelihoods (per held-out transition) of labellings of one window's
+    transitions: models fitted on the training part (see :func:`folds`), seeded by the
+    labels of its transitions, then filtered over each held-out span."""
+
+    def __init__(self, states: np.ndarray, n_states: int, p: LearnerConfig,
+                 neighbours: np.ndarray | None = None) -> None:
+        self.prev, self.cur = states[:-1], states[1:]
+        self.n_states, self.p, self.neighbours = n_states, p, neighbours
+        self.train, self.spans = folds(len(self.cur))
+        self.test = heldout_index(len(self.cur))
+        self._index: EMIndex | None = None
+        self._memo: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, labels: np.ndarray) -> np.ndarray:
+        """Scores (H,) of ``labels`` (T,), one per held-out transition (``self.test``)."""
+        lab = dense(labels[self.train])
+        if lab.max() < 0:
+            return np.full(len(self.test), -np.inf)
+        key = lab.tobytes()
+        if key not in self._memo:
+            self._memo[key] = self._score(lab)
+        return self._memo[key]
+
+    def _score(self, lab: np.ndarray) -> np.ndarray:
+        prev, cur, train, p = self.prev, self.cur, self.train, self.p
+        if self._index is None:
+            self._index = EMIndex(prev[train], cur[train], self.n_states, self.neighbours,
+                                  p.commands)
+        models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
+                                  n_iter=p.em_iter_search, nbrs=self.neighbours,
+                                  index=self._index)
+        dest = cur // p.commands if p.commands > 1 else cur
+        return _spans_loglik(models, prev, dest, self.spans)
