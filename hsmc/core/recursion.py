@@ -103,12 +103,14 @@ def _compiled():
 
     @njit(cache=True, nogil=True)
     def loop(a, c, d, x0):  # pragma: no cover - compiled
+        # d with no rows: all ones (the forward filter), without the (T, k) array
         n, k = a.shape
+        ones = d.shape[0] == 0
         out, logz, x, y = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k)
         for t in range(n):
             dx = 0.0
             for j in range(k):
-                dx += d[t, j] * x[j]
+                dx += (1.0 if ones else d[t, j]) * x[j]
             for j in range(k):
                 y[j] = a[t, j] * x[j] + c[t, j] * dx
             if not settle(y, x, out, logz, t):
@@ -130,22 +132,6 @@ def _compiled():
                 dx += 1.0 * x[j]
             for j in range(k):
                 y[j] = (keep * trans[p, q, j]) * x[j] + ((switch * weights[j]) * entry[q, j]) * dx
-            if not settle(y, x, out, logz, t):
-                return out, logz, t
-        return out, logz, -1
-
-    @njit(cache=True, nogil=True)
-    def switching(stay, sw, x0):  # pragma: no cover - compiled
-        # ``loop(stay, sw, ones, x0)`` without the (T, k) array of ones: d[t, j] * x[j]
-        # is 1.0 * x[j], the same bits
-        n, k = stay.shape
-        out, logz, x, y = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k)
-        for t in range(n):
-            dx = 0.0
-            for j in range(k):
-                dx += 1.0 * x[j]
-            for j in range(k):
-                y[j] = stay[t, j] * x[j] + sw[t, j] * dx
             if not settle(y, x, out, logz, t):
                 return out, logz, t
         return out, logz, -1
@@ -174,10 +160,10 @@ def _compiled():
                 beta[t, j] = x[j]
         return beta, -1
 
-    return loop, chain, switching, smoother
+    return loop, chain, smoother
 
 
-_NB_LOOP, _NB_CHAIN, _NB_FORWARD, _NB_BACKWARD = _compiled() or (None, None, None, None)
+_NB_LOOP, _NB_CHAIN, _NB_BACKWARD = _compiled() or (None, None, None)
 COMPILED = _NB_LOOP is not None  # numba kernels in use (False: the numpy fallbacks)
 
 
@@ -208,11 +194,8 @@ def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray):
     """
     stay = np.ascontiguousarray(stay, dtype=float)
     switch = np.ascontiguousarray(switch, dtype=float)
-    if _NB_FORWARD is not None:
-        out, logz, bad = _NB_FORWARD(stay, switch, np.ascontiguousarray(alpha0, dtype=float))
-        if bad >= 0:
-            raise _underflow()
-        return out, logz
+    if _NB_LOOP is not None:  # no rows of d: all ones
+        return _run(stay, switch, np.zeros((0, stay.shape[1])), alpha0)
     return _run(stay, switch, np.ones_like(stay), np.asarray(alpha0, dtype=float))
 
 
