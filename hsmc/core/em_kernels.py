@@ -1,20 +1,26 @@
-"""Compiled pieces of the E-step: the inner loops of every EM fit of a re-clustering job.
+"""Compiled EM of the switching model: the inner loops of every fit of a re-clustering job.
 
-:func:`hsmc.core.contexts.loo_factors` forms each transition's stay and switch factors
-from the window's soft counts with every count of the transition itself taken out. In
-numpy that is about twenty (T, k) temporaries per EM iteration (gathers of the pair,
-row and occupancy counts, then the back-off chain), and it was the largest single cost of
-a re-clustering job (``make profile``). Here one pass over the transitions reads the
-gathered counts in place and writes the two factors; a second kernel finishes the
-forward-backward smoothing (posterior normalization and the within-context shares) in one
-pass instead of five.
+An EM iteration of :func:`hsmc.core.contexts.fit_models` is three calls here plus the
+forward and backward passes of :mod:`hsmc.core.recursion`, all ``nogil`` (the job runs in
+a thread beside the service's receive path):
+
+- :func:`loo_step`: the window's soft counts (by pair, row and landing state), the
+  neighbours' pooled rows over the observed pairs only, and each transition's stay and
+  switch factors with its own counts taken out (leave-one-out);
+- :func:`posterior_step`: the posteriors, the within-context shares and the update of
+  the responsibilities, the switch rate and the context weights;
+- :func:`estimate_step`: the M-step that ends a fit (``trans`` and ``entry``).
+
+In numpy the same iteration was some twenty (T, k) temporaries and dense (R, P, k)
+arrays, and it was most of a job (``make profile``).
 
 Bits: every element gets the same floating-point operations in the same order as the
-numpy expression it replaces (no reductions happen here: the per-row sums are computed
-by numpy before and passed in; ``(switch * w[c]) * entry`` keeps numpy's association),
-so a job's partition and the learner's estimates are unchanged
-(``tests/core/test_em_kernels.py`` compares the two paths exactly).
+numpy expression it replaces, and every sum is taken in numpy's own order (a contiguous
+run pairwise, as numpy's ``pairwise_sum``; an outer axis row by row; a skipped zero term
+would have added +0.0), so a job's partition and the learner's estimates do not depend on
+numba (``tests/core/test_em_kernels.py`` compares whole fits with the numpy path).
 """
+
 
 from __future__ import annotations
 
@@ -36,6 +42,7 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 
 # Module-level kernels (not closures): numba's on-disk cache finds a kernel that calls
 # other kernels only when they are globals; a closure recompiles in every process.
+
 
 @njit(cache=True, nogil=True)
 def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
