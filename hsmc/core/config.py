@@ -143,6 +143,12 @@ class LearnerConfig:
                                     Interval(Real, 0, None))
     change_slack: float = _spec(0.5, "bits per transition of surprise above expectation "
                                 "tolerated by the change detector", Interval(Real, 0, None))
+    change_apply_delay: int | None = _spec(None, "transitions between a re-clustering a "
+                                           "detected change triggered and its partition "
+                                           "taking effect (null: apply_delay; 1000, with "
+                                           "change_delay 800, finds returning contexts "
+                                           "sooner: README)", None,
+                                           Interval(Integral, 1, None))
     change_delay: int = _spec(1500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))
     memory: int = _spec(32, "contexts remembered after they leave the window, recognized "

@@ -3,7 +3,8 @@
 Everything that changes the estimates happens at deterministic points of the stream:
 prototype updates every ``block`` samples (global index), a re-clustering is triggered
 every ``recluster_every`` transitions (the interval doubles, up to the window length, while
-the partition stays the same) and takes effect ``apply_delay`` transitions later.
+the partition stays the same) and takes effect ``apply_delay`` transitions later
+(``change_apply_delay`` for one a detected change triggered).
 The re-clustering itself is a pure job handed to an executor (inline by default, a
 thread in the service), so live, replayed and offline runs give identical estimates,
 however the samples were batched.
@@ -332,6 +333,8 @@ class Learner:
                                       self.config, k_hint, prev_models, nbrs, recent, steady)
         cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
+        if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
+            delay = min(delay, max(cfg.change_apply_delay, cfg.min_apply_delay))  # sooner
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,

@@ -147,3 +147,23 @@ def test_resume_with_remembered_contexts():
     np.testing.assert_array_equal(a, b)
     assert again.memory.ids == lr.memory.ids
     assert lr.pop_events() == again.pop_events()  # returned contexts announced alike
+
+
+def test_a_change_job_takes_effect_after_its_own_delay(changing):
+    """A re-clustering that a detected change triggered takes effect change_apply_delay
+    transitions after its trigger, a scheduled one apply_delay after (early in a stream
+    both are at most a quarter of the stream so far), both at fixed transition counts."""
+    lr = Learner(change_apply_delay=700)
+    delays, seen = {}, None
+    for i in range(0, len(changing), 100):
+        lr.learn_many(changing.motor[i : i + 100], changing.sensor[i : i + 100])
+        pend = lr.pending
+        if pend is not None and pend["trigger"] != seen:
+            seen = pend["trigger"]
+            delays[seen] = (pend["recent"] is not None, pend["apply_at"] - seen)
+    full = lr.config.apply_delay
+    change = [(t, d) for t, (is_change, d) in delays.items() if is_change]
+    scheduled = [(t, d) for t, (is_change, d) in delays.items() if not is_change]
+    assert len(change) >= 3 and all(d == min(700, t // 4) for t, d in change)
+    assert any(d == 700 < min(full, t // 4) for t, d in change)  # without it: apply_delay
+    assert scheduled and all(d == min(full, t // 4) for t, d in scheduled)
