@@ -384,3 +384,14 @@ def fit_models(
         neighbours=neighbours, commands=commands, index=index, compiled=compiled, **priors
     )
     return models, occ, ll
+
+
+def load_kernels() -> None:
+    """Fit a tiny planted window once, so numba loads the job's compiled kernels now (and
+    compiles them, about 10 s, the first time after an install) instead of when the first
+    re-clustering is due while samples queue up behind it."""
+    n, p = 64, 6
+    states = np.arange(n + 1) % p
+    nbrs = np.array([[(i + 1) % p, (i + 2) % p] for i in range(p)])
+    fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1, neighbours=nbrs)
+    smooth(np.ones((4, 2)), np.full((4, 2), 0.1))

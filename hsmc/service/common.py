@@ -11,8 +11,6 @@ import uuid
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
-import numpy as np
-
 from ..core.learner import Learner
 
 __all__ = [
@@ -84,9 +82,9 @@ def _worker_init() -> None:
         os.nice(19)
     except OSError:
         pass
-    from ..core import recluster, recursion  # noqa: F401
+    from ..core import contexts, recluster  # noqa: F401
 
-    recursion.forward(np.ones((2, 2)), np.zeros((2, 2)), np.full(2, 0.5))
+    contexts.load_kernels()
 
 
 def _warm(_: int = 0) -> int:
