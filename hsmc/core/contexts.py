@@ -26,14 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .em_kernels import (
-    COMPILED,
-    estimate_step,
-    loo_step,
-    neighbour_arrays,
-    normalize_and_share,
-    posterior_step,
-)
+from .em_kernels import COMPILED, estimate_step, loo_step, neighbour_arrays, posterior_step
 from .recursion import backward, forward
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
@@ -308,9 +301,10 @@ def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None, compiled: bool = True)
     a0 = np.full(k, 1.0 / k) if alpha0 is None else alpha0
     alpha, logz = forward(stay, sw, a0)
     beta = backward(stay, sw)
+    if compiled and COMPILED and len(alpha):
+        gamma, stay_share, _, ll, _, _ = posterior_step(alpha, logz, beta, a0, stay, sw)
+        return gamma, stay_share, float(ll)
     gamma = alpha * beta
-    if compiled and COMPILED and len(gamma):
-        return gamma, normalize_and_share(gamma, alpha, a0, stay, sw), float(logz.sum())
     gamma /= gamma.sum(axis=1, keepdims=True)
     prior = np.vstack([a0[None, :], alpha[:-1]])
     s_part = stay * prior
@@ -365,7 +359,7 @@ def fit_models(
         )
         if fast:  # smooth() and the updates below in two compiled calls, same bits
             alpha, logz = forward(stay, sw, a0)
-            gamma, stay_resp, ll, total, per_context = posterior_step(
+            gamma, _, stay_resp, ll, total, per_context = posterior_step(
                 alpha, logz, backward(stay, sw), a0, stay, sw)
             switched_sum, weights = total, per_context + 1.0
         else:

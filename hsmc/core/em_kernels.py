@@ -26,8 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "normalize_and_share",
-           "posterior_step", "COMPILED"]
+__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_step", "COMPILED"]
 
 
 try:
@@ -46,8 +45,8 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 
 @njit(cache=True, nogil=True)
 def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-        entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot,
-        tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
+           entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot,
+           tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
     n, k = stay_resp.shape
     has_nb = pooled.shape[0] > 0
     for t in range(n):
@@ -79,16 +78,6 @@ def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, g
             out_stay[t, c] = keep * trans
             out_sw[t, c] = sw_w[c] * entry_j
 
-@njit(cache=True, nogil=True)
-def _k_shares(gamma, gsum, alpha, a0, stay, sw, share):  # pragma: no cover - compiled
-    n, k = gamma.shape
-    for t in range(n):
-        for c in range(k):
-            gamma[t, c] = gamma[t, c] / gsum[t]
-            before = a0[c] if t == 0 else alpha[t - 1, c]
-            s_part = stay[t, c] * before
-            denom = s_part + sw[t, c]
-            share[t, c] = s_part / denom if denom > 0 else 0.0
 
 @njit(cache=True, nogil=True)
 def _k_scatter(idx, vals, out):  # pragma: no cover - compiled
@@ -103,6 +92,8 @@ def _k_scatter(idx, vals, out):  # pragma: no cover - compiled
 # numpy's own summation orders, so sums taken here keep numpy's bits: a contiguous
 # run is summed pairwise (8 accumulators per block of up to 128, halves above that);
 # a reduction over an outer axis adds the rows in order
+
+
 @njit(cache=True, nogil=True)
 def _k_block(a, lo, n):  # pragma: no cover - compiled
     # numpy's pairwise_sum for n <= 128: 8 accumulators, combined as a tree
@@ -185,6 +176,7 @@ def _k_row_sum(x, t, k):  # pragma: no cover - compiled
         i += 1
     return res
 
+
 @njit(cache=True, nogil=True)
 def _k_row_sums(x):  # pragma: no cover - compiled
     # x.sum(axis=1) of a C-contiguous (n, k) array
@@ -193,6 +185,7 @@ def _k_row_sums(x):  # pragma: no cover - compiled
     for t in range(n):
         out[t] = _k_row_sum(x, t, k)
     return out
+
 
 @njit(cache=True, nogil=True)
 def _k_outer_sums(x):  # pragma: no cover - compiled
@@ -209,6 +202,7 @@ def _k_outer_sums(x):  # pragma: no cover - compiled
                 out[i, q] += x[i, j, q]
     return out
 
+
 @njit(cache=True, nogil=True)
 def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
     # scipy's csr_matvecs: A @ x for a dense (n, m) x, rows accumulated from zero
@@ -219,6 +213,7 @@ def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
             for col in range(x.shape[1]):
                 out[i, col] += a * x[j, col]
     return out
+
 
 @njit(cache=True, nogil=True)
 def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
@@ -252,6 +247,7 @@ def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, 
                 out3[s, u, col] = near[s, col] - flat[s, u, col]
     return out3.reshape(n_rows, p, k)
 
+
 @njit(cache=True, nogil=True)
 def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
              has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, weights,
@@ -281,11 +277,13 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
         trans_prior, 1.0 - switch, switch * w, out_stay, out_sw)
     return out_stay, out_sw
 
+
 @njit(cache=True, nogil=True)
 def _k_posterior_step(alpha, logz, beta, a0, stay, sw):  # pragma: no cover - compiled
     # contexts.smooth's tail and fit_models' update of the responsibilities, one pass
     n, k = alpha.shape
-    gamma, stay_resp, switched = np.empty((n, k)), np.empty((n, k)), np.empty((n, k))
+    gamma, share = np.empty((n, k)), np.empty((n, k))
+    stay_resp, switched = np.empty((n, k)), np.empty((n, k))
     per_context = np.zeros(k)
     for t in range(n):
         for c in range(k):
@@ -297,14 +295,15 @@ def _k_posterior_step(alpha, logz, beta, a0, stay, sw):  # pragma: no cover - co
             before = a0[c] if t == 0 else alpha[t - 1, c]
             s_part = stay[t, c] * before
             denom = s_part + sw[t, c]
-            share = s_part / denom if denom > 0 else 0.0
-            stay_resp[t, c] = g * share
-            switched[t, c] = g * (1.0 - share)
+            share[t, c] = s_part / denom if denom > 0 else 0.0
+            stay_resp[t, c] = g * share[t, c]
+            switched[t, c] = g * (1.0 - share[t, c])
             per_context[c] += switched[t, c]
     if k == 1:
         per_context[0] = _k_pairwise(switched[:, 0], 0, n)
     total = _k_pairwise(switched.ravel(), 0, n * k)
-    return gamma, stay_resp, _k_pairwise(logz, 0, n), total, per_context
+    return gamma, share, stay_resp, _k_pairwise(logz, 0, n), total, per_context
+
 
 @njit(cache=True, nogil=True)
 def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
@@ -380,11 +379,11 @@ def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
     every sum in numpy's order, so the same bits. ``ix``: the transitions'
     :class:`hsmc.core.contexts.EMIndex`."""
     c = np.ascontiguousarray
-    return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands, ix.glob,
-                     int(ix.commands), c(stay_resp, dtype=float), c(occ_resp, dtype=float),
-                     ix.nb is not None, ix.pair_cell, *ix.nb_arrays, float(switch),
-                     c(weights, dtype=float), float(entry_prior), float(trans_prior),
-                     float(nb_prior))
+    return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
+                       ix.glob, int(ix.commands), c(stay_resp, dtype=float),
+                       c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
+                       *ix.nb_arrays, float(switch), c(weights, dtype=float),
+                       float(entry_prior), float(trans_prior), float(nb_prior))
 
 
 def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prior: float,
@@ -392,11 +391,11 @@ def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prio
     """The M-step of :func:`hsmc.core.contexts.estimate_models` in one compiled call:
     ``trans`` (R, P, k) and ``entry`` (P, k), the same bits."""
     c = np.ascontiguousarray
-    return _k_estimate_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
-                          ix.glob, int(ix.commands), c(stay_resp, dtype=float),
-                          c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
-                          *ix.nb_arrays, float(entry_prior), float(trans_prior),
-                          float(nb_prior))
+    return _k_estimate_step(ix.pair, ix.prev, ix.cur, ix.n_pairs,
+                            ix.n_states * ix.commands, ix.glob, int(ix.commands),
+                            c(stay_resp, dtype=float), c(occ_resp, dtype=float),
+                            ix.nb is not None, ix.pair_cell, *ix.nb_arrays,
+                            float(entry_prior), float(trans_prior), float(nb_prior))
 
 
 def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
@@ -416,19 +415,9 @@ def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
 
 def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
                    stay: np.ndarray, sw: np.ndarray):
-    """After the forward and backward passes of an EM iteration, in one compiled call:
-    the posteriors, the within-context responsibilities, the total log-likelihood, and
-    the switched mass in all and per context (``fit_models``' numpy steps, same bits)."""
+    """After the forward and backward passes, in one compiled call: the posteriors, each
+    transition's within-context share of them, the within-context responsibilities, the
+    total log-likelihood, and the switched mass in all and per context (the numpy steps
+    of ``smooth`` and ``fit_models``, same bits)."""
     c = np.ascontiguousarray
     return _k_posterior_step(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw))
-
-
-def normalize_and_share(gamma: np.ndarray, alpha: np.ndarray, a0: np.ndarray,
-                        stay: np.ndarray, sw: np.ndarray) -> np.ndarray:
-    """In place: ``gamma`` rows normalized (by numpy's own row sums); returns each
-    transition's within-context share of its posterior mass."""
-    gsum = gamma.sum(axis=1)
-    share = np.empty_like(gamma)
-    c = np.ascontiguousarray
-    _k_shares(gamma, gsum, c(alpha), c(a0, dtype=float), c(stay), c(sw), share)
-    return share

@@ -17,7 +17,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, fit_models
 from .recursion import filter_chain
 
-__all__ = ["Scorer", "dense", "fit_labels", "folds", "heldout_index", "not_worse"]
+__all__ = ["Scorer", "dense", "fit_labels", "folds", "not_worse"]
 
 
 def dense(labels: np.ndarray) -> np.ndarray:
@@ -49,13 +49,6 @@ def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
     return np.flatnonzero(keep), test
 
 
-def heldout_index(n: int) -> np.ndarray:
-    """Transition indices of the held-out spans of :func:`folds`, in the order of the
-    scores a :class:`Scorer` returns."""
-    _, test = folds(n)
-    return np.concatenate([np.arange(a, b) for a, b in test]) if test else np.zeros(0, int)
-
-
 def not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
     """One-standard-error rule on paired per-transition log-likelihoods."""
     diff = ref - new
@@ -81,8 +74,10 @@ class Scorer:
                  neighbours: np.ndarray | None = None) -> None:
         self.prev, self.cur = states[:-1], states[1:]
         self.n_states, self.p, self.neighbours = n_states, p, neighbours
+        self.dest = self.cur // p.commands if p.commands > 1 else self.cur
         self.train, self.spans = folds(len(self.cur))
-        self.test = heldout_index(len(self.cur))
+        self.test = (np.concatenate([np.arange(a, b) for a, b in self.spans]) if self.spans
+                     else np.zeros(0, np.int64))  # the held-out transitions, in score order
         self._index: EMIndex | None = None
         self._memo: dict[bytes, np.ndarray] = {}
 
@@ -104,5 +99,4 @@ class Scorer:
         models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
                                   n_iter=p.em_iter_search, nbrs=self.neighbours,
                                   index=self._index)
-        dest = cur // p.commands if p.commands > 1 else cur
-        return _spans_loglik(models, prev, dest, self.spans)
+        return _spans_loglik(models, prev, self.dest, self.spans)

@@ -160,8 +160,7 @@ class LearnerService:
         from ..core import contexts, estimate, recursion
 
         # load the compiled kernels now, not while the first samples queue up behind them
-        contexts.load_kernels()  # the job's (it runs in this process's thread by default)
-        recursion.forward(np.ones((2, 2)), np.zeros((2, 2)), np.full(2, 0.5))
+        contexts.load_kernels()  # the job's and the recursions (it runs in a thread here)
         idx = np.zeros(1, dtype=np.int64)
         recursion.filter_chain(np.ones((1, 1, 2)), np.ones((1, 2)), np.full(2, 0.5), 0.1, idx,
                                idx, np.full(2, 0.5))

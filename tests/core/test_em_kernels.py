@@ -84,5 +84,5 @@ def test_the_compiled_em_kernels_release_the_gil():
     if not em_kernels.COMPILED:
         pytest.skip("numba not installed: numpy fallback")
     for kernel in (em_kernels._k_loo_step, em_kernels._k_posterior_step,
-                   em_kernels._k_estimate_step, em_kernels._k_shares):
+                   em_kernels._k_estimate_step):
         assert kernel.targetoptions.get("nogil") is True
