@@ -151,6 +151,12 @@ class LearnerConfig:
                                            Interval(Integral, 1, None))
     change_delay: int = _spec(1500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))
+    recall_delay: int = _spec(800, "transitions from a detected change to a look at the "
+                              "context memory: data since the change like a remembered "
+                              "context more than like any in effect re-clusters then "
+                              "(0: off)", Interval(Integral, 0, None))
+    recall_apply_delay: int = _spec(1000, "transitions between that re-clustering and its "
+                                    "partition taking effect", Interval(Integral, 1, None))
     memory: int = _spec(32, "contexts remembered after they leave the window, recognized "
                         "when they return (0: off)", Interval(Integral, 0, None))
     novelty: float = _spec(6.0, "a sample this many typical distances from every prototype "

@@ -4,7 +4,8 @@ Everything that changes the estimates happens at deterministic points of the str
 prototype updates every ``block`` samples (global index), a re-clustering is triggered
 every ``recluster_every`` transitions (the interval doubles, up to the window length, while
 the partition stays the same) and takes effect ``apply_delay`` transitions later
-(``change_apply_delay`` for one a detected change triggered).
+(``change_apply_delay`` for one a detected change triggered, ``recall_apply_delay`` for
+one the context memory brought forward ``recall_delay`` transitions after a change).
 The re-clustering itself is a pure job handed to an executor (inline by default, a
 thread in the service), so live, replayed and offline runs give identical estimates,
 however the samples were batched.
@@ -55,6 +56,7 @@ class _Done:
 
 MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
 MIN_RECALLED = 200  # ... and to be compared with the remembered ones
+RECALL_SIMILARITY = 0.3  # a look after a change: least likeness to a remembered context
 
 
 class InlineExecutor:
@@ -100,6 +102,7 @@ class Learner:
         self.signatures: dict[int, Signature] = {}  # of the contexts in effect, by id
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
         self.change_at = -1  # transition of the last detected change (-1: none pending)
+        self.recall_at = -1  # transition of a pending look at the memory after a change
         self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []
 
@@ -150,6 +153,14 @@ class Learner:
         warm-up ends, so a caller bounding the transitions ``n`` more samples can add
         (each adds at most one) must count them too."""
         return sum(len(w) for w in self._warm)
+
+    @property
+    def earliest_trigger(self) -> int:
+        """The first transition count at which a re-clustering may be triggered: the next
+        scheduled (or change-triggered) one, or a pending look at the memory."""
+        if self.recall_at >= 0:
+            return min(self.next_trigger, self.recall_at)
+        return self.next_trigger
 
     @property
     def n_levels(self) -> int:
@@ -204,10 +215,12 @@ class Learner:
         while j < len(mv):
             if self.pending and self.n_transitions >= self.pending["apply_at"]:
                 self._apply()
+            if 0 <= self.recall_at <= self.n_transitions and not self.pending:
+                self._probe()
             if self.n_transitions >= self.next_trigger and not self.pending:
                 self._trigger()
             stop = len(mv)
-            limit = self.pending["apply_at"] if self.pending else self.next_trigger
+            limit = self.pending["apply_at"] if self.pending else self.earliest_trigger
             stop = min(stop, j + max(limit - self.n_transitions, 1))
             seg = mv[j:stop]
             p, c = prevs[seg], states[seg]
@@ -284,6 +297,8 @@ class Learner:
         self.change_at = at
         self.interval = cfg.recluster_every
         self.next_trigger = min(self.next_trigger, at + cfg.change_delay)
+        if cfg.recall_delay and self.memory.ids and at + cfg.recall_delay < self.next_trigger:
+            self.recall_at = at + cfg.recall_delay  # a remembered context may be back
         self._events.append({"kind": CHANGE_DETECTED, "sample": self.n_samples,
                              "transition": at, "recluster_at": self.next_trigger})
 
@@ -321,7 +336,26 @@ class Learner:
                    points if keep else None)
 
     # ------------------------------------------------------------------ re-clustering
-    def _trigger(self) -> None:
+    def _probe(self) -> None:
+        """A look at the memory ``recall_delay`` transitions after a detected change: if
+        the data since the change lands where a remembered context lived more than where
+        any context in effect lives, the world has likely gone back to it, so its
+        re-clustering runs now and takes effect ``recall_apply_delay`` later (a false
+        alarm in a world that did not change keeps the slower path, with more data)."""
+        self.recall_at = -1
+        recent = self.n_transitions - self.change_at
+        seq = self.window.ordered()[0][-recent:]
+        occ = np.bincount(self.protos.dest(seq), minlength=self.config.n_prototypes)
+        sig = signature(occ.astype(float), self.protos.centers)
+        scale, width = self._likeness()
+        mem = max((similarity(sig, s, scale, width) for s in self.memory.sigs), default=0.0)
+        cur = max((similarity(sig, s, scale, width) for s in self.signatures.values()),
+                  default=0.0)
+        if mem >= RECALL_SIMILARITY and mem > cur:
+            self._trigger(fast=True)
+
+    def _trigger(self, fast: bool = False) -> None:
+        self.recall_at = -1
         states, labels = self.window.ordered()
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
@@ -335,6 +369,8 @@ class Learner:
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
             delay = min(delay, max(cfg.change_apply_delay, cfg.min_apply_delay))  # sooner
+        if fast:  # a remembered context is back: sooner still
+            delay = min(delay, max(cfg.recall_apply_delay, cfg.min_apply_delay))
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
@@ -419,15 +455,17 @@ class Learner:
         context's occupancy in the window (states its transitions land in); only contexts
         that held ``MIN_REMEMBERED`` transitions are remembered (a context of an early,
         over-split partition is not worth recognizing), and a context is compared with
-        the remembered ones the first time it holds ``MIN_RECALLED``."""
+        the remembered ones from the first time it holds ``MIN_RECALLED`` until it holds
+        ``MIN_REMEMBERED`` (a returning context's first few hundred transitions can still
+        lie on the states of the phase before it, so its first likeness may be too low)."""
         if not self.config.memory or states is None:
             return []
         for cid in retired:
             sig = self.signatures.pop(cid, None)
             if sig is not None and sig.mass >= MIN_REMEMBERED:
                 self.memory.store(cid, sig)
-        centers, scale = self.protos.centers, self.protos.scale
-        width = 3.0 * max(self.protos.typical, 1e-6)
+        centers = self.protos.centers
+        scale, width = self._likeness()
         k, n = part.models.n_contexts, self.config.n_prototypes
         occ = np.zeros((n, k))
         ok = part.labels >= 0
@@ -438,7 +476,8 @@ class Learner:
         for j, cid in enumerate(table.ids.tolist()):
             if cid not in sigs:
                 continue
-            if cid in new or cid not in before:  # the first look at this context
+            young = cid not in before or before[cid].mass < MIN_REMEMBERED
+            if cid in new or young:  # the first looks at this context, while it is light
                 found = self.memory.take(sigs[cid], scale, width)
                 if found is not None:
                     old, kept = found
@@ -458,6 +497,11 @@ class Learner:
                 sigs[cid] = prev
         self.signatures = sigs
         return back
+
+    def _likeness(self) -> tuple[np.ndarray, float]:
+        """Feature scale and kernel width that signatures are compared in (three typical
+        sample-to-prototype distances)."""
+        return self.protos.scale, 3.0 * max(self.protos.typical, 1e-6)
 
     def _lift_ids(self, level1_ids: np.ndarray, lv: int) -> np.ndarray:
         """Level-lv ids of window transitions from their stored level-1 ids (under the
@@ -543,6 +587,7 @@ class Learner:
             "version": self.version, "next_trigger": self.next_trigger,
             "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
             "cusum": self.cusum, "expect": self.expect, "change_at": self.change_at,
+            "recall_at": self.recall_at,
             "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
         }
         if self.protos.ready:
@@ -608,6 +653,7 @@ class Learner:
         for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
                     "next_trigger", "p_dup", "interval", "cusum", "expect", "change_at"):
             setattr(self, key, meta[key])
+        self.recall_at = int(meta.get("recall_at", -1))  # older snapshots: none pending
         self._events = copy.deepcopy(meta["events"])
         self.protos = self._new_prototypes()
         if "protos.centers" in a:

@@ -53,10 +53,10 @@ def apply_free(learner: Any, n: int) -> bool:
     """Whether ``n`` more samples surely put no new partition in effect: none pending can
     be reached, and no trigger (the earliest a triggered job can apply is one transition
     after it). Unknown learners are never grouped."""
-    if not hasattr(learner, "pending") or not hasattr(learner, "next_trigger"):
+    if not hasattr(learner, "pending") or not hasattr(learner, "earliest_trigger"):
         return False
     pend = learner.pending
-    limit = pend["apply_at"] if pend else learner.next_trigger + 1
+    limit = pend["apply_at"] if pend else learner.earliest_trigger + 1
     return _reach(learner, n) < limit
 
 

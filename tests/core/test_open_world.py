@@ -167,3 +167,61 @@ def test_a_change_job_takes_effect_after_its_own_delay(changing):
     assert len(change) >= 3 and all(d == min(700, t // 4) for t, d in change)
     assert any(d == 700 < min(full, t // 4) for t, d in change)  # without it: apply_delay
     assert scheduled and all(d == min(full, t // 4) for t, d in scheduled)
+
+
+RETURN = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
+                     phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
+SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window in phase 2
+
+
+@pytest.fixture(scope="module")
+def returning():
+    return WallWorld(RETURN, seed=0).step(40000)
+
+
+def _jobs(lr, chunk, batch=100):
+    """Feed ``chunk``; (trigger, recent, delay) of each job, the transition count at the
+    return (sample 28 000) and the level-1 ids."""
+    jobs, seen, ests, at_return = [], None, [], None
+    for i in range(0, len(chunk), batch):
+        ests.append(lr.learn_many(chunk.motor[i : i + batch], chunk.sensor[i : i + batch]))
+        if at_return is None and lr.n_samples >= 28000:
+            at_return = lr.n_transitions
+        pend = lr.pending
+        if pend is not None and pend["trigger"] != seen:
+            seen = pend["trigger"]
+            jobs.append((seen, pend["recent"], pend["apply_at"] - seen))
+    return jobs, at_return, np.vstack([e.contexts for e in ests])[:, 0]
+
+
+def test_a_change_back_to_a_remembered_context_is_reclustered_sooner(returning):
+    """recall_delay transitions after a detected change the learner compares the data
+    since the change with its memory: back on remembered walls it re-clusters then and
+    the partition takes effect recall_apply_delay later; in phase 2 (new walls, not
+    remembered ones) the same look keeps the slower path."""
+    lr = Learner(**SMALL)
+    jobs, at_return, l1 = _jobs(lr, returning)
+    fast = [(t, r, d) for t, r, d in jobs if r == 800 and d == 1000]
+    assert len(fast) == 1 and fast[0][0] > at_return  # only after the return
+    assert all(d == 2000 for t, r, d in jobs if t < at_return and t > 8000)
+    off_lr = Learner(**SMALL, recall_delay=0)
+    _, _, off = _jobs(off_lr, returning)
+    span = slice(29500, 33500)  # the returned walls' first 4 000 samples after + 1 500
+    got = adjusted_rand(returning.config[span], l1[span])
+    assert got >= 0.75  # measured 0.820
+    assert got >= adjusted_rand(returning.config[span], off[span]) + 0.15  # 0.562
+
+    def back(learner):
+        return min(e["sample"] for e in learner.pop_events() if e["kind"] == "context_returned")
+    assert back(lr) < back(off_lr)  # its old id, sooner: measured 33 600 against 34 100
+
+
+def test_resume_with_a_pending_look_at_the_memory(returning):
+    ref = np.vstack([e.contexts for e in feed(Learner(**SMALL), returning)])
+    lr = Learner(**SMALL)
+    first = feed(lr, returning, batch=37, stop=28400)
+    assert lr.recall_at > lr.n_transitions  # the look is pending
+    again = Learner.from_snapshot(lr.snapshot())
+    rest = feed(again, returning, start=28400)
+    got = np.vstack([e.contexts for e in first + rest])
+    np.testing.assert_array_equal(got, ref)
