@@ -17,6 +17,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, smooth
 from .heldout import Scorer, dense, fit_labels, not_worse
 from .hierarchy import meta_levels
+from .manifolds import manifold_labels
 from .segments import segment_features, segment_labels
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
@@ -69,13 +70,15 @@ def _merge_clones(score: Scorer, gamma: np.ndarray, entry: np.ndarray):
 
 
 def _search_k(
-    score, k_hint: int | None, k_max: int, parsimony: bool
+    score, k_hint: int | None, k_max: int, parsimony: bool, k_manifolds: int = 0
 ) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
     is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
     worse than the best by more than one paired standard error. Off by default: clones
     are merged afterwards by a held-out test, and a continuous world keeps its finer
-    contexts."""
+    contexts. ``k_manifolds``: the number of disjoint manifolds (:mod:`hsmc.core.manifolds`),
+    tried too, and taken over a smaller best k when it predicts no worse (pooled and
+    apart, disjoint manifolds tie by nature); never over a larger one."""
     logs: dict[int, np.ndarray] = {}
 
     def f(k: int) -> float:
@@ -88,6 +91,8 @@ def _search_k(
     else:  # around the previous k, plus a coarse look lower to escape early over-splits
         grid = {k for k in (1, 2, 4, k_hint // 2, k_hint - 1, k_hint, k_hint + 1)
                 if 1 <= k <= k_max}
+    if 2 <= k_manifolds <= k_max:
+        grid.add(k_manifolds)
     best = max(sorted(grid), key=f)
     while True:
         around = [k for k in (best - 1, best, best + 1) if 1 <= k <= k_max]
@@ -96,6 +101,8 @@ def _search_k(
             break
         best = nxt
     chosen = best
+    if best < k_manifolds <= k_max and not_worse(logs[k_manifolds], logs[best]):
+        return k_manifolds, {k: float(v.mean()) for k, v in logs.items()}
     if parsimony:
         for k in range(best - 1, 0, -1):
             f(k)
@@ -105,7 +112,8 @@ def _search_k(
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
-def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer):
+def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
+                     neighbours: np.ndarray | None = None):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
     fixed or chosen by held-out prediction (``heldout``, a scorer of these states).
     Returns labels, k, the embedding, the graph, each transition's node and the held-out
@@ -126,6 +134,11 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     picked: dict[int, np.ndarray] = {}
 
     feats = segment_features(states[:-1], dest, n_states) if with_segments else None
+    # a switch between positional contingencies is a jump at one motor position; with
+    # commands, laws share their states and a component is a region, not a context
+    parts = (manifold_labels(states, neighbours, n_states)
+             if neighbours is not None and not with_segments else None)
+    k_parts = int(parts.max()) + 1 if parts is not None else 0
 
     def candidates(k: int) -> list[np.ndarray]:
         out = [node_labels(k)[node]]
@@ -139,6 +152,10 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
             ll = heldout(lab)
             if best is None or ll.mean() > best.mean():
                 best, picked[k] = ll, lab
+        if k == k_parts:  # disjoint manifolds: taken unless clearly worse
+            ll = heldout(parts)
+            if not_worse(ll, best):
+                best, picked[k] = ll, parts
         return best
 
     scores: dict[int, float] = {}
@@ -147,11 +164,12 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
         if with_segments:
             score(k)
     else:
-        k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony)
+        k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony,
+                              k_parts)
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
-    return labels, k, emb, graph, node, scores
+    return labels, k, emb, graph, node, scores, picked.get(k) is parts
 
 
 def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours):
@@ -161,7 +179,7 @@ def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours)
     the rest of the window. Clones of old contexts are merged back later."""
     sub_states = states[-(recent + 1):]
     sub, *_ = _spectral_labels(sub_states, n_states, p, None,
-                               Scorer(sub_states, n_states, p, neighbours))
+                               Scorer(sub_states, n_states, p, neighbours), neighbours)
     out = warm.copy()
     out[-recent:] = int(warm.max()) + 1 + sub
     return dense(out)
@@ -201,8 +219,8 @@ def recluster(
         info: dict = {"steady": True}
     else:
         heldout = Scorer(states, n_states, p, neighbours)
-        labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
-                                                               heldout)
+        labels, k, emb, graph, node, scores, manifolds = _spectral_labels(
+            states, n_states, p, k_hint, heldout, neighbours)
         info = {"eigenvalues": emb.values.tolist()}
         if scores:
             info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
@@ -213,6 +231,9 @@ def recluster(
         # the contexts in effect stay unless a fresh partition predicts clearly better
         # (by more than one paired standard error): a near tie must not flip the model
         better = not_worse(warm_score, fresh_score)
+        if manifolds and k > prev_models.n_contexts and not_worse(fresh_score, warm_score):
+            better = False  # disjoint manifolds the contexts in effect pool: they tie
+            info["manifolds"] = True
         info["warm_start"] = bool(better)
         best, best_score = (warm, warm_score) if better else (labels, fresh_score)
         if recent and 200 <= recent < len(cur) // 2:

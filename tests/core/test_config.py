@@ -77,9 +77,9 @@ def test_search_fields_reach_the_k_search(monkeypatch):
     seen = []
     real = recluster_mod._search_k
 
-    def spy(score, k_hint, k_max, parsimony):
+    def spy(score, k_hint, k_max, parsimony, *rest):
         seen.append(parsimony)
-        return real(score, k_hint, k_max, parsimony)
+        return real(score, k_hint, k_max, parsimony, *rest)
 
     monkeypatch.setattr(recluster_mod, "_search_k", spy)
     c = WallWorld(preset("translate5"), seed=2).step(5000)
