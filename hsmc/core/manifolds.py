@@ -20,9 +20,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["manifold_labels"]
+__all__ = ["manifold_labels", "pooled"]
 
 MIN_SHARE = 0.05  # of the window's transitions a component must hold to be a manifold
+POOL_SHARE = 0.1  # of a context's transitions a manifold must hold to count as pooled in it
 
 
 def manifold_labels(states: np.ndarray, neighbours: np.ndarray, n_states: int,
@@ -46,3 +47,16 @@ def manifold_labels(states: np.ndarray, neighbours: np.ndarray, n_states: int,
     rank = np.full(len(share), -1, dtype=np.int64)
     rank[big] = np.arange(len(big))
     return rank[lab]
+
+
+def pooled(labels: np.ndarray, parts: np.ndarray, share: float = POOL_SHARE) -> int:
+    """How many contexts of ``labels`` (T,) pool disjoint manifolds: hold transitions of
+    two or more of ``parts`` (T,) (from :func:`manifold_labels`), each at least ``share``
+    of the context's transitions. A partition that keeps the manifolds apart counts 0."""
+    ok = (labels >= 0) & (parts >= 0)
+    if not ok.any():
+        return 0
+    table = np.zeros((int(labels.max()) + 1, int(parts.max()) + 1))
+    np.add.at(table, (labels[ok], parts[ok]), 1.0)
+    frac = table / np.maximum(table.sum(1, keepdims=True), 1.0)
+    return int(((frac >= share).sum(1) >= 2).sum())

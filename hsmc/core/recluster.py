@@ -17,7 +17,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, smooth
 from .heldout import Scorer, dense, fit_labels, not_worse
 from .hierarchy import meta_levels
-from .manifolds import manifold_labels
+from .manifolds import manifold_labels, pooled
 from .segments import segment_features, segment_labels
 from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
@@ -112,8 +112,17 @@ def _search_k(
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
+def _manifolds(states, n_states, p: LearnerConfig, neighbours) -> np.ndarray | None:
+    """Labels of the window's transitions by disjoint manifold (:mod:`hsmc.core.manifolds`),
+    in position mode: a switch between positional contingencies is a jump at one motor
+    position; with commands, laws share their states and a component is a region."""
+    if neighbours is None or p.motor == "command":
+        return None
+    return manifold_labels(states, neighbours, n_states)
+
+
 def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
-                     neighbours: np.ndarray | None = None):
+                     parts: np.ndarray | None = None):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
     fixed or chosen by held-out prediction (``heldout``, a scorer of these states).
     Returns labels, k, the embedding, the graph, each transition's node and the held-out
@@ -134,10 +143,6 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     picked: dict[int, np.ndarray] = {}
 
     feats = segment_features(states[:-1], dest, n_states) if with_segments else None
-    # a switch between positional contingencies is a jump at one motor position; with
-    # commands, laws share their states and a component is a region, not a context
-    parts = (manifold_labels(states, neighbours, n_states)
-             if neighbours is not None and not with_segments else None)
     k_parts = int(parts.max()) + 1 if parts is not None else 0
 
     def candidates(k: int) -> list[np.ndarray]:
@@ -169,7 +174,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
-    return labels, k, emb, graph, node, scores, picked.get(k) is parts
+    return labels, k, emb, graph, node, scores
 
 
 def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours):
@@ -179,7 +184,8 @@ def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours)
     the rest of the window. Clones of old contexts are merged back later."""
     sub_states = states[-(recent + 1):]
     sub, *_ = _spectral_labels(sub_states, n_states, p, None,
-                               Scorer(sub_states, n_states, p, neighbours), neighbours)
+                               Scorer(sub_states, n_states, p, neighbours),
+                               _manifolds(sub_states, n_states, p, neighbours))
     out = warm.copy()
     out[-recent:] = int(warm.max()) + 1 + sub
     return dense(out)
@@ -219,8 +225,9 @@ def recluster(
         info: dict = {"steady": True}
     else:
         heldout = Scorer(states, n_states, p, neighbours)
-        labels, k, emb, graph, node, scores, manifolds = _spectral_labels(
-            states, n_states, p, k_hint, heldout, neighbours)
+        parts = _manifolds(states, n_states, p, neighbours)
+        labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
+                                                               heldout, parts)
         info = {"eigenvalues": emb.values.tolist()}
         if scores:
             info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
@@ -231,9 +238,10 @@ def recluster(
         # the contexts in effect stay unless a fresh partition predicts clearly better
         # (by more than one paired standard error): a near tie must not flip the model
         better = not_worse(warm_score, fresh_score)
-        if manifolds and k > prev_models.n_contexts and not_worse(fresh_score, warm_score):
-            better = False  # disjoint manifolds the contexts in effect pool: they tie
-            info["manifolds"] = True
+        if (better and parts is not None and not_worse(fresh_score, warm_score)
+                and pooled(labels, parts) < pooled(warm, parts)):
+            better = False  # a tie, and the contexts in effect pool disjoint manifolds
+            info["manifolds"] = True  # that the fresh partition keeps apart
         info["warm_start"] = bool(better)
         best, best_score = (warm, warm_score) if better else (labels, fresh_score)
         if recent and 200 <= recent < len(cur) // 2:

@@ -4,9 +4,10 @@ states fall apart into one component per manifold that shares no states with ano
 import numpy as np
 
 from hsmc import Learner
-from hsmc.core.manifolds import manifold_labels
+from hsmc.core.manifolds import manifold_labels, pooled
 from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim import make_world
+from hsmc.sim.wall import WallWorld, WorldConfig
 
 
 def _line_neighbours(n_per: int, n_lines: int, m: int = 2) -> np.ndarray:
@@ -69,3 +70,26 @@ def test_two_far_walls_are_two_contexts_on_seeds_that_pooled_them():
         ctx = np.vstack([lr.learn_many(c.motor[i : i + 100], c.sensor[i : i + 100]).contexts
                          for i in range(0, 20000, 100)])
         assert adjusted_rand(c.config[10000:], ctx[10000:, -1]) >= 0.97  # measured 1.000
+
+
+def test_pooled_counts_the_contexts_that_hold_two_manifolds():
+    parts = np.repeat([0, 1, 2, -1], 100)
+    apart = np.repeat([0, 1, 2, 2], 100)
+    assert pooled(apart, parts) == 0
+    two_in_one = np.repeat([0, 1, 1, 0], 100)  # context 1 holds manifolds 1 and 2
+    assert pooled(two_in_one, parts) == 1
+    stray = apart.copy()
+    stray[:5] = 1  # 5 % of manifold 0 in context 1: under the 10 % a pooled one needs
+    assert pooled(stray, parts) == 0
+
+
+def test_contexts_that_pool_two_disjoint_walls_give_way_on_a_tie():
+    """Walls 1.0, 1.5, 3.5: the contexts in effect were {1.0} and {1.5, 3.5}; the three
+    walls apart predicted no better (a tie: -3.8874 against -3.8859 bits), so they stayed
+    (ari 0.600 at 40 000 steps) until a tie went to the partition that keeps disjoint
+    manifolds apart."""
+    c = WallWorld(WorldConfig(distances=(1.0, 1.5, 3.5)), seed=2).step(12000)
+    lr = Learner()
+    ctx = np.vstack([lr.learn_many(c.motor[i : i + 100], c.sensor[i : i + 100]).contexts
+                     for i in range(0, 12000, 100)])
+    assert adjusted_rand(c.config[8000:], ctx[8000:, 0]) >= 0.97
