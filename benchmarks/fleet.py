@@ -73,7 +73,8 @@ def _drain(recv: list, done: threading.Event, quiet: float = 3.0, limit: float =
 
 def fleet(n_agents: int = 100, rate: float = 100.0, seconds: float = 30.0,
           scenario: str = "translate5", sets: list[str] = (), recluster: str = "thread",
-          warmup: int = 1000, workers: int = 1, queue: int = 1024) -> dict[str, Any]:
+          warmup: int = 1000, workers: int = 1, queue: int = 1024,
+          job_threads: int = 2) -> dict[str, Any]:
     """Run the fleet once; latency percentiles over samples >= ``warmup`` of each agent."""
     import zenoh
 
@@ -87,6 +88,7 @@ def fleet(n_agents: int = 100, rate: float = 100.0, seconds: float = 30.0,
     flags = [f for item in sets for f in ("--set", item)]
     learner = _hsmc("learn", "-l", ep, "--no-multicast-scouting", "--recluster", recluster,
                     "--recluster-workers", str(workers), "--queue", str(queue),
+                    "--job-threads", str(job_threads),
                     "--max-samples", str(n_agents * steps + WARM), *flags)
     sent = np.full((n_agents, steps), np.nan)
     recv: list[tuple[float, str, bytes, str]] = []
@@ -183,12 +185,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     p.add_argument("--recluster-workers", type=int, default=1, metavar="N",
                    help="the learner's re-clustering workers (shared by its agents)")
+    p.add_argument("--job-threads", type=int, default=2, metavar="N",
+                   help="the learner's --job-threads (a job's candidates scored at once)")
     p.add_argument("--queue", type=int, default=1024, metavar="N",
                    help="the learner's --queue (messages between zenoh and the learner)")
     p.add_argument("--json", action="store_true")
     a = p.parse_args(argv)
     r = fleet(a.agents, a.rate, a.seconds, a.scenario, a.sets, a.recluster,
-              workers=a.recluster_workers, queue=a.queue)
+              workers=a.recluster_workers, queue=a.queue, job_threads=a.job_threads)
     print(json.dumps(r) if a.json else describe(r))
     return 0
 

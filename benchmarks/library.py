@@ -6,6 +6,9 @@
   re-clusterings (inline);
 - one full re-clustering job on the default (30 000-transition) window, cold and warm,
   and the steady re-fit a job is while the world does not change;
+- the same jobs and the amortized run with each job's candidates scored on two threads
+  (``Learner(job_map=pool.map)``, the service's default ``--job-threads 2``), checked to
+  give the same estimates;
 - spectral partition of a planted 4 096-node graph vs default scikit-learn
   ``SpectralClustering(affinity="precomputed")`` on the same graph, with ARI;
 - ``--long`` (about 1-2 minutes more): amortized over 1 000 000 samples and the resident set
@@ -21,6 +24,7 @@ import json
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -31,6 +35,8 @@ from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim import WallWorld, preset
 
 __all__ = ["run_bench", "main"]
+
+JOB_THREADS = 2  # threads scoring one job's candidates in the threaded rows
 
 
 def _planted(n_blocks: int, size: int, p_in: float, degree: int, seed: int):
@@ -74,6 +80,16 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         dt = _feed(full, chunk, 0, steps, batch)
         out["amortized_samples_per_s"] = steps / dt
         out["reclusterings"] = full.version
+        # the same run, each job's candidates scored on JOB_THREADS threads (the service's
+        # default --job-threads): the same estimates, the job spread over the cores
+        say(f"amortized run, candidates on {JOB_THREADS} threads")
+        with ThreadPoolExecutor(JOB_THREADS) as pool:
+            threaded = Learner(job_map=pool.map)
+            dt = _feed(threaded, chunk, 0, steps, batch)
+        out["amortized_threads_samples_per_s"] = steps / dt
+        out["threads_same_estimates"] = bool(
+            np.array_equal(threaded.alpha, full.alpha)
+            and np.array_equal(threaded.partition.labels, full.partition.labels))
         # one full re-clustering job on that run's window, as _trigger submits it: cold
         # (no partition yet) and warm (the partition in effect as the previous one)
         states = full.state_dict()["window.states"]  # the window, oldest first
@@ -91,6 +107,14 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         t0 = time.perf_counter()
         recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True)
         out["recluster_job_steady_s"] = time.perf_counter() - t0
+        with ThreadPoolExecutor(JOB_THREADS) as pool:  # the same jobs, candidates threaded
+            t0 = time.perf_counter()
+            recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, pmap=pool.map)
+            out["recluster_job_threads_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs,
+                      pmap=pool.map)
+            out["recluster_job_warm_threads_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
@@ -139,11 +163,17 @@ def run_long() -> dict:
 ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
     ("one re-clustering job, 30 000-transition window, warm: full search",
      "recluster_job_warm_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
+    (f"  warm, candidates on {JOB_THREADS} threads", "recluster_job_warm_threads_s", "s",
+     lambda v: v <= 0.03, "<= 0.03 s"),
     ("  warm: steady re-fit (no change detected, the partition held)",
      "recluster_job_steady_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("same, cold", "recluster_job_s", "s", lambda v: v <= 0.1, "<= 0.1 s"),
+    (f"  cold, candidates on {JOB_THREADS} threads", "recluster_job_threads_s", "s",
+     lambda v: v <= 0.1, "<= 0.1 s"),
     ("learn_many amortized, 60 000 steps of 3x2, batches of 100", "amortized_samples_per_s",
      "/s", lambda v: v >= 200_000, ">= 200 000 /s"),
+    (f"  same, candidates on {JOB_THREADS} threads (same estimates)",
+     "amortized_threads_samples_per_s", "/s", lambda v: v >= 200_000, ">= 200 000 /s"),
     ("learn_many amortized over 1 000 000 samples (translate5-return)",
      "amortized_1m_samples_per_s", "/s", lambda v: v >= 300_000, ">= 300 000 /s"),
     ("between re-clusterings (translate5, best of 3)", "ingest_samples_per_s", "/s",

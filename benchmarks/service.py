@@ -52,11 +52,13 @@ def _wait_learner(session: Any, timeout: float = 30.0) -> None:
 
 def _set_flags(items: list[str]) -> list[str]:
     flags = [f for item in items for f in ("--set", item)]
-    return flags + ["--recluster", RECLUSTER_MODE[0], "--recluster-workers", str(WORKERS[0])]
+    return flags + ["--recluster", RECLUSTER_MODE[0], "--recluster-workers", str(WORKERS[0]),
+                    "--job-threads", str(JOB_THREADS[0])]
 
 
 RECLUSTER_MODE = ["thread"]  # the service's --recluster choice for this run
 WORKERS = [1]  # the service's --recluster-workers for this run
+JOB_THREADS = [2]  # the service's --job-threads for this run
 
 
 def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[str] = ()) -> float:
@@ -67,9 +69,11 @@ def inprocess_rate(scenario: str, seed: int, steps: int, batch: int, sets: list[
     from hsmc.sim import WallWorld, preset
 
     c = WallWorld(preset(scenario), seed=seed).step(steps)
-    pool = LearnerPool(None, recluster=RECLUSTER_MODE[0], workers=WORKERS[0])  # the service's
+    pool = LearnerPool(None, recluster=RECLUSTER_MODE[0], workers=WORKERS[0],  # the service's
+                       job_threads=JOB_THREADS[0])
     try:
-        learner = Learner(LearnerConfig.from_items(list(sets)), executor=pool.executor)
+        learner = Learner(LearnerConfig.from_items(list(sets)), executor=pool.executor,
+                          job_map=pool.job_map)
         done = []
         for i in range(0, steps, batch):
             learner.learn_many(c.motor[i : i + batch], c.sensor[i : i + batch])
@@ -248,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recluster", choices=["thread", "process"], default="thread")
     p.add_argument("--recluster-workers", type=int, default=1, metavar="N",
                    help="the service's re-clustering workers (shared by its agents)")
+    p.add_argument("--job-threads", type=int, default=2, metavar="N",
+                   help="the service's --job-threads (a job's candidates scored at once)")
     p.add_argument("--repeats", type=int, default=2, help="throughput runs (best is kept)")
     p.add_argument("--fleet-agents", type=int, default=100, help="0: no fleet row")
     p.add_argument("--fleet-rate", type=float, default=100.0, help="Hz per agent")
@@ -255,6 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     RECLUSTER_MODE[0] = a.recluster
     WORKERS[0] = a.recluster_workers
+    JOB_THREADS[0] = a.job_threads
     if a.sets:
         print("learner overrides:", " ".join(a.sets))
     inprocess_rate(a.scenario, a.seed + 1, 5000, 100, a.sets)  # warm imports and caches
@@ -285,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         from .fleet import describe, fleet
 
         r = fleet(a.fleet_agents, a.fleet_rate, a.fleet_seconds, a.scenario, a.sets,
-                  RECLUSTER_MODE[0], workers=WORKERS[0])
+                  RECLUSTER_MODE[0], workers=WORKERS[0], job_threads=JOB_THREADS[0])
         print(describe(r))
     return 0
 

@@ -93,10 +93,10 @@ class Scorer:
 
     def _score(self, lab: np.ndarray) -> np.ndarray:
         prev, cur, train, p = self.prev, self.cur, self.train, self.p
-        if self._index is None:
-            self._index = EMIndex(prev[train], cur[train], self.n_states, self.neighbours,
-                                  p.commands)
+        index = self._index  # read once: scores may run in threads (a race builds it twice)
+        if index is None:
+            index = self._index = EMIndex(prev[train], cur[train], self.n_states,
+                                          self.neighbours, p.commands)
         models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
-                                  n_iter=p.em_iter_search, nbrs=self.neighbours,
-                                  index=self._index)
+                                  n_iter=p.em_iter_search, nbrs=self.neighbours, index=index)
         return _spans_loglik(models, prev, self.dest, self.spans)

@@ -7,8 +7,9 @@ the partition stays the same) and takes effect ``apply_delay`` transitions later
 (``change_apply_delay`` for one a detected change triggered, ``recall_apply_delay`` for
 one the context memory brought forward ``recall_delay`` transitions after a change).
 The re-clustering itself is a pure job handed to an executor (inline by default, a
-thread in the service), so live, replayed and offline runs give identical estimates,
-however the samples were batched.
+thread in the service), its independent scores to ``job_map`` (``map`` by default, a
+thread pool's in the service), so live, replayed and offline runs give identical
+estimates, however the samples were batched and however many threads ran the job.
 """
 
 from __future__ import annotations
@@ -60,22 +61,28 @@ RECALL_SIMILARITY = 0.3  # a look after a change: least likeness to a remembered
 
 
 class InlineExecutor:
-    """Runs a job at submission. Any object with ``submit(fn, *args) -> .result()``
+    """Runs a job at submission. Any object with ``submit(fn, *args, **kw) -> .result()``
     (e.g. ``concurrent.futures.ThreadPoolExecutor``) can replace it."""
 
-    def submit(self, fn, *args):
-        return _Done(fn(*args))
+    def submit(self, fn, *args, **kw):
+        return _Done(fn(*args, **kw))
 
 
 class Learner:
-    """Online, hierarchical learner of sensorimotor contexts (see the README)."""
+    """Online, hierarchical learner of sensorimotor contexts (see the README).
 
-    def __init__(self, config: LearnerConfig | None = None, *, executor=None, **overrides):
+    ``executor`` runs the re-clustering jobs (inline by default); ``job_map`` runs the
+    independent scores inside a job (``map`` by default; a thread pool's ``map`` lets a
+    job use several cores, as its kernels release the GIL). Neither changes an estimate."""
+
+    def __init__(self, config: LearnerConfig | None = None, *, executor=None,
+                 job_map=None, **overrides):
         cfg = config or LearnerConfig()
         if overrides:
             cfg = cfg.replace(**overrides)
         self.config = cfg
         self.executor = executor or InlineExecutor()
+        self.job_map = job_map
         self.protos = self._new_prototypes()
         self.window = TransitionWindow(cfg.window + 1)
         self.dims: tuple[int, int] | None = None
@@ -363,8 +370,7 @@ class Learner:
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)
-        future = self.executor.submit(recluster, states, self.config.n_prototypes,
-                                      self.config, k_hint, prev_models, nbrs, recent, steady)
+        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady)
         cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
@@ -376,6 +382,13 @@ class Learner:
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
                         "recent": recent, "steady": steady}
         self.next_trigger = self.n_transitions + self.interval
+
+    def _submit(self, states, k_hint, prev_models, nbrs, recent, steady):
+        """Hand a re-clustering job to the executor (its scores to ``job_map``, if set:
+        a process pool cannot take a thread pool's map, so none is passed by default)."""
+        kw = {"pmap": self.job_map} if self.job_map is not None else {}
+        return self.executor.submit(recluster, states, self.config.n_prototypes,
+                                    self.config, k_hint, prev_models, nbrs, recent, steady, **kw)
 
     def _steady(self, n_states: int, recent: int | None) -> bool:
         """Whether the next job may only re-fit the contexts in effect (see
@@ -648,7 +661,6 @@ class Learner:
             raise ValueError("the state was saved with another config (use Learner.from_state)")
         validate_state(state, cfg)  # any damage: one ValueError naming the field
         a = state
-        n = cfg.n_prototypes
         self.dims = tuple(meta["dims"]) if meta["dims"] else None
         for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
                     "next_trigger", "p_dup", "interval", "cusum", "expect", "change_at"):
@@ -700,16 +712,15 @@ class Learner:
             nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
                     else None)
             steady = bool(pend.get("steady", False))  # older snapshots: a full job
-            future = self.executor.submit(recluster, states, n, cfg, pend["k_hint"], prev, nbrs,
-                                          pend["recent"], steady)
+            future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady)
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
                             "steady": steady,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod
-    def from_state(cls, state: dict[str, Any], executor=None) -> Learner:
+    def from_state(cls, state: dict[str, Any], executor=None, job_map=None) -> Learner:
         """A learner in the state ``state`` (from :meth:`state_dict`), with its config."""
-        lr = cls(_config_of(state["meta"]), executor=executor)
+        lr = cls(_config_of(state["meta"]), executor=executor, job_map=job_map)
         lr.load_state(state)
         return lr
 
@@ -718,18 +729,18 @@ class Learner:
         return persist.dumps(self.state_dict())
 
     @classmethod
-    def from_snapshot(cls, data: bytes, executor=None) -> Learner:
+    def from_snapshot(cls, data: bytes, executor=None, job_map=None) -> Learner:
         """A learner from :meth:`snapshot` bytes; ValueError if they are not a snapshot."""
-        return cls.from_state(persist.loads(data), executor)
+        return cls.from_state(persist.loads(data), executor, job_map)
 
     def save(self, path) -> None:
         """Write the snapshot to ``path``, atomically (temp file, fsync, rename)."""
         persist.save(path, self.state_dict())
 
     @classmethod
-    def load(cls, path, executor=None) -> Learner:
+    def load(cls, path, executor=None, job_map=None) -> Learner:
         """A learner from a snapshot file; ValueError naming the path if unreadable."""
-        return persist.load(path, lambda state: cls.from_state(state, executor))
+        return persist.load(path, lambda state: cls.from_state(state, executor, job_map))
 
 
 FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it

@@ -9,6 +9,7 @@ contexts -> merge overlapping clones that predict no worse merged -> meta-state 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,8 @@ from .spectral import Embedding, embed, njw_labels
 from .window import transition_graph
 
 __all__ = ["Partition", "recluster"]
+
+Map = Callable[..., Iterable]  # builtins.map, or a pool's map (the same results, in order)
 
 RECENT_SHARE = 5.0  # x min_share of the transitions since a change keeps a context
 
@@ -69,8 +72,13 @@ def _merge_clones(score: Scorer, gamma: np.ndarray, entry: np.ndarray):
     return labels, merged
 
 
+def _call(job: Callable[[], object]) -> object:
+    return job()
+
+
 def _search_k(
-    score, k_hint: int | None, k_max: int, parsimony: bool, k_manifolds: int = 0
+    score, k_hint: int | None, k_max: int, parsimony: bool, k_manifolds: int = 0,
+    pmap: Map = map, side: Sequence[Callable[[], object]] = (),
 ) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
     is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
@@ -78,8 +86,18 @@ def _search_k(
     are merged afterwards by a held-out test, and a continuous world keeps its finer
     contexts. ``k_manifolds``: the number of disjoint manifolds (:mod:`hsmc.core.manifolds`),
     tried too, and taken over a smaller best k when it predicts no worse (pooled and
-    apart, disjoint manifolds tie by nature); never over a larger one."""
+    apart, disjoint manifolds tie by nature); never over a larger one.
+
+    The k of a step are scored through ``pmap``, and the first step also runs the ``side``
+    jobs (other labellings of the job, memoized by the scorer): each score is a pure
+    function of its k, so a pool's map gives the same choice as ``map``, sooner."""
     logs: dict[int, np.ndarray] = {}
+
+    def score_all(ks, extra=()) -> None:
+        todo = [k for k in sorted(set(ks)) if k not in logs]
+        jobs = [lambda k=k: score(k) for k in todo] + list(extra)
+        done = list(pmap(_call, jobs))  # all of them: map is lazy
+        logs.update(zip(todo, done[: len(todo)], strict=True))
 
     def f(k: int) -> float:
         if k not in logs:
@@ -93,9 +111,11 @@ def _search_k(
                 if 1 <= k <= k_max}
     if 2 <= k_manifolds <= k_max:
         grid.add(k_manifolds)
+    score_all(grid, side)
     best = max(sorted(grid), key=f)
     while True:
         around = [k for k in (best - 1, best, best + 1) if 1 <= k <= k_max]
+        score_all(around)
         nxt = max(around, key=f)
         if nxt == best:
             break
@@ -122,9 +142,11 @@ def _manifolds(states, n_states, p: LearnerConfig, neighbours) -> np.ndarray | N
 
 
 def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
-                     parts: np.ndarray | None = None):
+                     parts: np.ndarray | None = None, pmap: Map = map,
+                     side: Sequence[Callable[[], object]] = ()):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
-    fixed or chosen by held-out prediction (``heldout``, a scorer of these states).
+    fixed or chosen by held-out prediction (``heldout``, a scorer of these states; the
+    candidates through ``pmap``, with the ``side`` jobs, see :func:`_search_k`).
     Returns labels, k, the embedding, the graph, each transition's node and the held-out
     scores of the k tried."""
     # with commands the graph is over sensor states: which reading follows which is what
@@ -166,11 +188,12 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     scores: dict[int, float] = {}
     if p.k:
         k = p.k
+        list(pmap(_call, list(side)))
         if with_segments:
             score(k)
     else:
         k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony,
-                              k_parts)
+                              k_parts, pmap, side)
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
@@ -200,6 +223,7 @@ def recluster(
     neighbours: np.ndarray | None = None,
     recent: int | None = None,
     steady: bool = False,
+    pmap: Map = map,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
@@ -214,7 +238,9 @@ def recluster(
     spectral embedding), which is most of a job's cost. Its partition has no embedding
     (``embedding`` None) when it keeps the contexts' count: the learner then keeps the
     previous one for the views. The learner asks for a steady job; the change detector,
-    a partition that moved, or a window still growing bring the full search back."""
+    a partition that moved, or a window still growing bring the full search back.
+    ``pmap``: how the job's independent scores run (builtins.map, or a thread pool's map:
+    the kernels release the GIL); the partition does not depend on it."""
     prev, cur = states[:-1], states[1:]
     usable = prev_models is not None and not p.k and prev_models.n_states == n_states
     steady = steady and usable
@@ -226,13 +252,22 @@ def recluster(
     else:
         heldout = Scorer(states, n_states, p, neighbours)
         parts = _manifolds(states, n_states, p, neighbours)
+        side, combo_of = [], {}
+        if usable:  # the contexts in effect, and fresh ones since a change, are scored
+            warm = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+            side.append(lambda: heldout(warm))  # alongside the candidate k
+            if recent and 200 <= recent < len(cur) // 2:
+                def recent_job():
+                    combo_of["labels"] = _with_recent(warm, states, recent, n_states, p,
+                                                      neighbours)
+                    return heldout(combo_of["labels"])
+                side.append(recent_job)
         labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
-                                                               heldout, parts)
+                                                               heldout, parts, pmap, side)
         info = {"eigenvalues": emb.values.tolist()}
         if scores:
             info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}
     if usable and not steady:
-        warm = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
         fresh_score = heldout(labels)  # the chosen k's score: looked up
         warm_score = heldout(warm)
         # the contexts in effect stay unless a fresh partition predicts clearly better
@@ -244,9 +279,9 @@ def recluster(
             info["manifolds"] = True  # that the fresh partition keeps apart
         info["warm_start"] = bool(better)
         best, best_score = (warm, warm_score) if better else (labels, fresh_score)
-        if recent and 200 <= recent < len(cur) // 2:
-            combo = _with_recent(warm, states, recent, n_states, p, neighbours)
-            combo_score = heldout(combo)
+        if "labels" in combo_of:
+            combo = combo_of["labels"]
+            combo_score = heldout(combo)  # looked up
             info["recent"] = bool(not not_worse(best_score, combo_score))
             if info["recent"]:
                 best = combo

@@ -58,6 +58,15 @@ def add_learner_args(parser: argparse.ArgumentParser) -> None:
         help="re-clustering jobs run at once, shared by all agents (threads or processes; "
         "default 1). Estimates are identical.",
     )
+    g.add_argument(
+        "--job-threads",
+        type=int,
+        default=2,
+        metavar="N",
+        help="threads that score one job's candidate partitions at once (its kernels "
+        "release the GIL), shared by all agents; 1 scores them in the job's own thread "
+        "(default 2; with --recluster process, 1). Estimates are identical.",
+    )
 
 
 def learner_config(items: list[str]) -> Any:
@@ -91,6 +100,18 @@ def _warm(_: int = 0) -> int:
     return os.getpid()
 
 
+def _score_thread_init() -> None:
+    """A thread scoring a job's candidates runs at a lower CPU priority than the receive
+    path (Linux: the nice value is per thread), so a job using every core still leaves
+    the samples their turn."""
+    import threading
+
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+    except (AttributeError, OSError):
+        pass
+
+
 class LearnerPool:
     """Creates and loads learners sharing one background re-clustering executor.
 
@@ -98,11 +119,18 @@ class LearnerPool:
     using the executor changes speed, never estimates.
     """
 
-    def __init__(self, config: Any, recluster: str = "thread", workers: int = 1) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"--recluster-workers must be an integer >= 1, got {workers!r}")
+    def __init__(self, config: Any, recluster: str = "thread", workers: int = 1,
+                 job_threads: int = 1) -> None:
+        for flag, n in (("--recluster-workers", workers), ("--job-threads", job_threads)):
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                raise ValueError(f"{flag} must be an integer >= 1, got {n!r}")
         self.config = config
         self.executor: Any = None
+        self.scorer: ThreadPoolExecutor | None = None  # a job's candidates, in parallel
+        if job_threads > 1 and recluster != "process":  # (a pool's map cannot be pickled)
+            self.scorer = ThreadPoolExecutor(job_threads, thread_name_prefix="recluster-score",
+                                             initializer=_score_thread_init)
+        self.job_map = self.scorer.map if self.scorer is not None else None
         if recluster == "thread":
             import sys
 
@@ -121,15 +149,17 @@ class LearnerPool:
             self.executor.submit(_warm).result(timeout=120)  # start it before any sample
 
     def new(self, agent: str = "") -> Learner:
-        return Learner(self.config, executor=self.executor)
+        return Learner(self.config, executor=self.executor, job_map=self.job_map)
 
     def load(self, path: str) -> Learner:
         # a pending re-clustering is re-submitted on load: it runs on our executor
-        return Learner.load(path, executor=self.executor)
+        return Learner.load(path, executor=self.executor, job_map=self.job_map)
 
     def close(self) -> None:
         if self.executor is not None:
             self.executor.shutdown(wait=True, cancel_futures=True)
+        if self.scorer is not None:  # after the jobs: a running job still maps onto it
+            self.scorer.shutdown(wait=True, cancel_futures=True)
 
 
 def build_sinks(

@@ -172,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         pool = LearnerPool(learner_config(args.learner_set), recluster=args.recluster,
-                           workers=args.recluster_workers)
+                           workers=args.recluster_workers, job_threads=args.job_threads)
     except ValueError as exc:
         print(f"hsmc learn: {exc}", file=sys.stderr)
         return 2

@@ -334,7 +334,8 @@ def _declared(learner: Any, motor_kind: str, change_channels: tuple[int, ...] = 
         changes["change_channels"] = tuple(change_channels)
     if not changes:
         return learner
-    return type(learner)(cfg.replace(**changes), executor=learner.executor)
+    return type(learner)(cfg.replace(**changes), executor=learner.executor,
+                         job_map=getattr(learner, "job_map", None))
 
 
 class Agents:
