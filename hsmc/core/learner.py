@@ -583,7 +583,8 @@ class Learner:
         cfg = self.config
         return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
                            scale_decay=1.0 - cfg.block / cfg.window,
-                           clip=CLIP if cfg.robust_scale else 0.0, settle=cfg.settle)
+                           clip=CLIP if cfg.robust_scale else 0.0, settle=cfg.settle,
+                           follow=cfg.novelty_follow)
 
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).

@@ -3,7 +3,8 @@
 A short warm-up collects samples for the feature scale and a k-means++ seeding; after
 that each prototype moves towards the samples it wins (mini-batch k-means with a
 capped count, so prototypes keep tracking slow drift). The vocabulary follows the world:
-a sample far from every prototype (``novelty`` times the warm-up's typical distance) is a
+a sample far from every prototype (``novelty`` times the typical distance: the warm-up's,
+or with ``follow`` the vocabulary's own spacing when regions trade prototypes) is a
 region never seen before, and the least-used prototype (decayed win counts) moves there
 (with ``settle`` > 0 the longest unvisited instead, and one just moved stays for
 ``settle`` blocks), so a wall that appears later gets states of its own instead of
@@ -26,6 +27,10 @@ from .scaling import CLIP, FeatureScale
 
 __all__ = ["Prototypes", "nearest"]
 
+IDLE_BLOCKS = 20  # blocks without a win: a prototype of a region the world left
+CHURN_BLOCKS = 50  # a prototype moved again this soon: regions trade prototypes
+STRETCH = 1.3  # x the warm-up's typical distance: a vocabulary spread over more regions
+
 
 def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) -> np.ndarray:
     """Index of the nearest center for each row of x (squared Euclidean; |x|^2 is the
@@ -47,7 +52,7 @@ class Prototypes:
     def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0,
                  novelty: float = 6.0, decay: float = 0.99, max_new: int = 4,
                  scale_decay: float = 1.0, clip: float = CLIP,
-                 settle: int = 0) -> None:
+                 settle: int = 0, follow: float = 0.0) -> None:
         self.n = int(n)
         self.count_cap = float(count_cap)
         self.seed = int(seed)
@@ -58,8 +63,11 @@ class Prototypes:
         self.usage = np.zeros(self.n)
         self.settle = int(settle)  # blocks a moved prototype is not moved again (0: off)
         self.unseen = np.zeros(self.n)  # blocks since each prototype last won a sample
-        self.since = np.full(self.n, float(self.settle))  # blocks since it last moved
+        self.since = np.full(self.n, 1e9)  # blocks since it last moved (never: 1e9)
+        self._churn = 0  # moves in this block of prototypes moved in the last CHURN_BLOCKS
         self.typical = 0.0  # median sample-to-prototype distance at warm-up (scaled)
+        self.follow = float(follow)  # per block: how fast ``reach`` follows the median
+        self.reach = 0.0  # the vocabulary's own spacing (:meth:`_follow`), >= typical used
         self.moved = 0  # prototypes moved to novel regions so far
         self.centers: np.ndarray | None = None  # (n, d) raw coordinates
         self.counts = np.zeros(self.n)
@@ -90,6 +98,14 @@ class Prototypes:
         self._scaled = cent
         self._sq = (cent * cent).sum(1)
         self.typical = float(np.median(np.sqrt(((z - cent[lab]) ** 2).sum(1)))) or 1e-6
+        self.reach = self.typical
+
+    def limit(self) -> float:
+        """Distance beyond which a sample is novel: ``novelty`` typical distances, the
+        typical distance being the warm-up's or, with ``follow``, the vocabulary's own
+        spacing when that has grown: a vocabulary stretched over more walls than it was
+        placed on covers each more coarsely, and its own spacing is not a novel region."""
+        return self.novelty * max(self.typical, self.reach)
 
     def _refresh_scale(self) -> None:
         self.mean, self.scale = self.stats.mean, self.stats.scale
@@ -119,17 +135,44 @@ class Prototypes:
         :meth:`classify` saw them."""
         raw, x = x, self.stats.winsorize(x)
         self.counts, self.usage = self.counts.copy(), self.usage.copy()  # new arrays
-        limit = self.novelty * self.typical
+        before = self._scaled.copy() if self.follow > 0 else None  # the block's prototypes
+        limit = self.limit()
         m, calm = block_update(np.ascontiguousarray(x, dtype=float), states, self.centers,
                                self.counts, self.usage, self.count_cap, self.decay, self.mean,
                                self.scale, self._scaled, limit * limit if self.novelty > 0
                                else 0.0)
+        self._churn = 0
         moved = {} if calm else self._grow(x, states, m > 0)
+        if before is not None and len(x):
+            self._follow(x, states, before)
         self.unseen = np.where(m > 0, 0.0, self.unseen + 1.0)
         self.since = self.since + 1.0
         self.stats.update(raw, x)
         self._refresh_scale()
         return moved
+
+    def _follow(self, x: np.ndarray, states: np.ndarray, before: np.ndarray) -> None:
+        """The vocabulary's own spacing, for the novelty distance. While novel samples
+        take prototypes that were themselves moved lately (the world needs more than
+        there are, and regions trade them) and the covered samples lie well beyond the
+        warm-up's spacing (``STRETCH``; a little beyond is only the k-means not having
+        seen them), it follows their median distance, so the regions share the
+        prototypes more coarsely instead of trading them. Once prototypes lie idle (a
+        region the world left, whose prototypes a returning region may take) it goes
+        back to the warm-up's."""
+        if not self._churn and self.reach == self.typical:
+            return  # the usual block: nothing to follow, nothing to go back to
+        if int((self.unseen >= IDLE_BLOCKS).sum()) >= self.max_new:
+            target = self.typical
+        elif self._churn:  # (rare: the distances are taken only then)
+            d = np.sqrt((((x - self.mean) / self.scale - before[states]) ** 2).sum(1))
+            covered = d[d <= self.limit()]  # how coarsely the vocabulary covers the block
+            if not len(covered) or np.median(covered) <= STRETCH * self.typical:
+                return
+            target = float(np.median(covered))
+        else:
+            return
+        self.reach += self.follow * (target - self.reach)
 
     def _grow(self, x: np.ndarray, states: np.ndarray, won: np.ndarray) -> dict[int, int]:
         """Move spare prototypes onto the block's novel samples, farthest first; each
@@ -142,7 +185,7 @@ class Prototypes:
         none keeps its states (README, "Vocabulary options")."""
         z = (x - self.mean) / self.scale
         dist = np.sqrt(np.maximum(((z - self._scaled[states]) ** 2).sum(1), 0.0))
-        limit = self.novelty * self.typical
+        limit = self.limit()
         novel = dist > limit
         if not novel.any():
             return {}
@@ -159,6 +202,7 @@ class Prototypes:
             i = int(np.argmax(np.where(novel, far, -1.0)))
             if not novel[i]:
                 break
+            self._churn += int(self.since[j] < CHURN_BLOCKS)
             self.centers[j] = x[i]
             self.counts[j] = 1.0
             self.usage[j] = 1.0
@@ -182,6 +226,7 @@ class Prototypes:
             "usage": self.usage,
             **self.stats.state(),  # stat, stat_kept, stat_raw
             "growth": np.array([self.typical, self.moved], dtype=float),
+            "reach": np.array([self.reach], dtype=float),
             "unseen": self.unseen,
             "since": self.since,
         }
@@ -192,8 +237,9 @@ class Prototypes:
         self.usage = np.array(d["usage"], dtype=float)
         self.typical, moved = (float(v) for v in np.asarray(d["growth"], dtype=float))
         self.moved = int(moved)
+        self.reach = float(np.asarray(d.get("reach", [self.typical]), dtype=float)[0])
         # absent in snapshots from before the settling: nothing recently moved or unvisited
         self.unseen = np.array(d.get("unseen", np.zeros(self.n)), dtype=float)
-        self.since = np.array(d.get("since", np.full(self.n, float(self.settle))), dtype=float)
+        self.since = np.array(d.get("since", np.full(self.n, 1e9)), dtype=float)
         self.stats.load(d)
         self._refresh_scale()

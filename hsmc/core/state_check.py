@@ -340,4 +340,8 @@ def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -
     g = _arr(state, f"{prefix}.growth", "f", 1, (2,))
     if not g[0] > 0 or g[1] < 0 or g[1] != int(g[1]):
         _fail(f"{prefix}.growth", "expected a typical distance > 0 and a count >= 0")
+    if f"{prefix}.reach" in state:  # absent in older snapshots (then the typical distance)
+        r = _arr(state, f"{prefix}.reach", "f", 1, (1,))
+        if not 0 < r[0] < MAX_FLOAT:
+            _fail(f"{prefix}.reach", "expected a distance > 0")
     return d
