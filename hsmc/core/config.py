@@ -163,9 +163,10 @@ class LearnerConfig:
                            "moves a spare prototype there (0: off)",
                            Interval(Real, 0, None))
     novelty_follow: float = _spec(0.05, "per block, how fast the novelty distance's typical "
-                                  "distance follows the median sample-to-prototype distance "
-                                  "when that grows (a vocabulary stretched over more of the "
-                                  "world; 0: the warm-up's, fixed)", Interval(Real, 0, 1))
+                                  "distance follows the covered samples' median while novel "
+                                  "samples take prototypes moved lately (regions trading "
+                                  "them), back to the warm-up's once prototypes lie idle "
+                                  "(0: the warm-up's, fixed)", Interval(Real, 0, 1))
     reread_window: bool = _spec(False, "the window keeps its samples and re-reads them when "
                                 "prototypes move to novel regions (else a moved state's "
                                 "past goes to the prototype now covering its old place)",

@@ -187,8 +187,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
 
     scores: dict[int, float] = {}
     if p.k:
-        k = p.k
-        list(pmap(_call, list(side)))
+        k = p.k  # (no side jobs: with k fixed there are no contexts in effect to compare)
         if with_segments:
             score(k)
     else:
