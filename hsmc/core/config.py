@@ -151,6 +151,10 @@ class LearnerConfig:
                                            Interval(Integral, 1, None))
     change_delay: int = _spec(1500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))
+    recall_seeds: bool = _spec(True, "a job after a detected change also tries the contexts "
+                               "in effect with the transitions since the change that land "
+                               "where a remembered context lived given back to it",
+                               _Bool())
     recall_delay: int = _spec(800, "transitions from a detected change to a look at the "
                               "context memory: data since the change like a remembered "
                               "context more than like any in effect re-clusters then "

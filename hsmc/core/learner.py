@@ -35,7 +35,7 @@ from .contexts import ContextModels
 from .discretizer import Discretizer, check_channels, sensor_changes
 from .estimate import Estimate, assemble, concat, empty
 from .kernels import cusum, shift_counts
-from .memory import ContextMemory, Signature, signature, similarity
+from .memory import ContextMemory, Signature, density, signature, similarity
 from .recluster import Partition, recluster
 from .scaling import CLIP
 from .spectral import Embedding
@@ -58,6 +58,7 @@ class _Done:
 MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
 MIN_RECALLED = 200  # ... and to be compared with the remembered ones
 RECALL_SIMILARITY = 0.3  # a look after a change: least likeness to a remembered context
+SEED_DENSITY = 0.05  # least kernel density of a signature where it seeds a transition
 
 
 class InlineExecutor:
@@ -370,7 +371,8 @@ class Learner:
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)
-        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady)
+        seeds = self._memory_seeds(states, recent) if not steady else None
+        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds)
         cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
@@ -380,13 +382,35 @@ class Learner:
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
-                        "recent": recent, "steady": steady}
+                        "recent": recent, "steady": steady, "seeds": seeds}
         self.next_trigger = self.n_transitions + self.interval
 
-    def _submit(self, states, k_hint, prev_models, nbrs, recent, steady):
+    def _memory_seeds(self, states: np.ndarray, recent: int | None) -> np.ndarray | None:
+        """For each transition since a detected change, the remembered context whose
+        signature is densest where it lands, if that is denser than every context in
+        effect there (else -1): the memory's guess at which old contexts are back, for
+        the job to try (:func:`recluster`'s ``seeds``). None when there is nothing to
+        guess (no change, an empty memory, no transition seeded, or ``recall_seeds``
+        off)."""
+        if not (self.config.recall_seeds and recent and self.memory.ids):
+            return None
+        scale, width = self._likeness()
+        dens = np.stack([density(sig, self.protos.centers, scale, width)
+                         for sig in self.memory.sigs + list(self.signatures.values())])
+        m = len(self.memory.ids)
+        best = np.argmax(dens, axis=0)  # (P,) the densest signature at each prototype
+        floor = dens.max(0) >= SEED_DENSITY
+        pick = np.where((best < m) & floor, best, -1)
+        n = min(int(recent), len(states) - 1)  # transitions: the window's, at most
+        seeds = pick[self.protos.dest(np.asarray(states[len(states) - n:]))]
+        return seeds if (seeds >= 0).any() else None
+
+    def _submit(self, states, k_hint, prev_models, nbrs, recent, steady, seeds=None):
         """Hand a re-clustering job to the executor (its scores to ``job_map``, if set:
         a process pool cannot take a thread pool's map, so none is passed by default)."""
         kw = {"pmap": self.job_map} if self.job_map is not None else {}
+        if seeds is not None:
+            kw["seeds"] = seeds
         return self.executor.submit(recluster, states, self.config.n_prototypes,
                                     self.config, k_hint, prev_models, nbrs, recent, steady, **kw)
 
@@ -645,6 +669,8 @@ class Learner:
             a["pending.states"], a["pending.labels"] = pend["states"], pend["labels"]
             if pend["neighbours"] is not None:
                 a["pending.neighbours"] = pend["neighbours"]
+            if pend.get("seeds") is not None:
+                a["pending.seeds"] = pend["seeds"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
                                "k_hint": pend["k_hint"], "recent": pend["recent"],
                                "steady": pend["steady"]}
@@ -713,9 +739,11 @@ class Learner:
             nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
                     else None)
             steady = bool(pend.get("steady", False))  # older snapshots: a full job
-            future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady)
+            seeds = (a["pending.seeds"].astype(np.int64) if "pending.seeds" in a else None)
+            future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady,
+                                  seeds)
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
-                            "steady": steady,
+                            "steady": steady, "seeds": seeds,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Signature", "ContextMemory", "signature", "similarity"]
+__all__ = ["Signature", "ContextMemory", "density", "signature", "similarity"]
 
 N_POINTS = 32  # prototypes kept per signature
 
@@ -39,6 +39,13 @@ def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) 
 def _kernel(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
     d2 = (((a.points[:, None, :] - b.points[None, :, :]) / scale) ** 2).sum(-1)
     return float(a.weights @ np.exp(-d2 / (2.0 * width * width)) @ b.weights)
+
+
+def density(sig: Signature, at: np.ndarray, scale: np.ndarray, width: float) -> np.ndarray:
+    """Kernel density of a signature at the points ``at`` (n, d), 1.0 on a point that
+    carries all of its weight: how much of the context lives there."""
+    d2 = (((at[:, None, :] - sig.points[None, :, :]) / scale) ** 2).sum(-1)
+    return np.exp(-d2 / (2.0 * width * width)) @ sig.weights
 
 
 def similarity(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:

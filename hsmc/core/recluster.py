@@ -213,6 +213,18 @@ def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours)
     return dense(out)
 
 
+def _with_memory(warm: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """The contexts in effect for the window, with the transitions since a change that
+    land where a remembered context lived (``seeds`` >= 0: which one) given to that
+    context: a returning context is seeded from what the learner knew of it, not
+    re-guessed from the few hundred transitions it has shown so far."""
+    out = warm.copy()
+    tail = out[len(out) - len(seeds):]
+    hit = seeds >= 0
+    tail[hit] = int(warm.max()) + 1 + seeds[hit]
+    return dense(out)
+
+
 def recluster(
     states: np.ndarray,
     n_states: int,
@@ -223,6 +235,7 @@ def recluster(
     recent: int | None = None,
     steady: bool = False,
     pmap: Map = map,
+    seeds: np.ndarray | None = None,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
@@ -239,7 +252,10 @@ def recluster(
     previous one for the views. The learner asks for a steady job; the change detector,
     a partition that moved, or a window still growing bring the full search back.
     ``pmap``: how the job's independent scores run (builtins.map, or a thread pool's map:
-    the kernels release the GIL); the partition does not depend on it."""
+    the kernels release the GIL); the partition does not depend on it. ``seeds``: for
+    the last ``len(seeds)`` transitions, the remembered context each lands in (-1: none),
+    from the learner's context memory; the contexts in effect with those transitions
+    given to the remembered contexts are one more candidate."""
     prev, cur = states[:-1], states[1:]
     usable = prev_models is not None and not p.k and prev_models.n_states == n_states
     steady = steady and usable
@@ -261,6 +277,9 @@ def recluster(
                                                       neighbours)
                     return heldout(combo_of["labels"])
                 side.append(recent_job)
+            if seeds is not None and (seeds >= 0).any() and len(seeds) < len(cur):
+                combo_of["memory"] = _with_memory(warm, np.asarray(seeds, dtype=np.int64))
+                side.append(lambda: heldout(combo_of["memory"]))
         labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
                                                                heldout, parts, pmap, side)
         info = {"eigenvalues": emb.values.tolist()}
@@ -283,7 +302,12 @@ def recluster(
             combo_score = heldout(combo)  # looked up
             info["recent"] = bool(not not_worse(best_score, combo_score))
             if info["recent"]:
-                best = combo
+                best, best_score = combo, combo_score
+        if "memory" in combo_of:  # remembered contexts back: taken unless clearly worse
+            mem_score = heldout(combo_of["memory"])  # looked up
+            info["memory"] = not_worse(mem_score, best_score)
+            if info["memory"]:
+                best = combo_of["memory"]
         labels = best
     index = EMIndex(prev, cur, n_states, neighbours, p.commands)  # for every final fit
 

@@ -304,6 +304,11 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         if "pending.neighbours" in state:
             nb = _arr(state, "pending.neighbours", "i", 2, (n, None))
             _range("pending.neighbours", nb, 0, n)
+        if "pending.seeds" in state:  # the memory's guess for the transitions since a change
+            seeds = _arr(state, "pending.seeds", "i", 1)
+            if len(seeds) > (pend.get("recent") or 0):
+                _fail("pending.seeds", "more than the transitions since the change")
+            _range("pending.seeds", seeds, -1, max(cfg.memory, 1))
 
 
 def _check_protos(state: dict[str, Any], prefix: str, n: int, dim: int | None) -> int:

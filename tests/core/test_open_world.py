@@ -225,3 +225,51 @@ def test_resume_with_a_pending_look_at_the_memory(returning):
     rest = feed(again, returning, start=28400)
     got = np.vstack([e.contexts for e in first + rest])
     np.testing.assert_array_equal(got, ref)
+
+
+def _seeded_jobs(lr, chunk, batch=100):
+    """Feed ``chunk``; (trigger, seeds, remembered ids then) of every job given memory
+    seeds, and the level-1 ids."""
+    jobs, seen, ests = [], None, []
+    for i in range(0, len(chunk), batch):
+        ests.append(lr.learn_many(chunk.motor[i : i + batch], chunk.sensor[i : i + batch]))
+        pend = lr.pending
+        if pend is not None and pend["trigger"] != seen:
+            seen = pend["trigger"]
+            if pend["seeds"] is not None:
+                jobs.append((seen, pend["seeds"], list(lr.memory.ids)))
+    return jobs, np.vstack([e.contexts for e in ests])[:, 0]
+
+
+def test_memory_seeds_give_the_returned_walls_to_their_remembered_contexts(returning):
+    """After a detected change the job also tries the contexts in effect with the
+    transitions since the change that land where a remembered context lived given back
+    to it. Only the return brings such seeds, they cover the returned walls' share of
+    the data since the change, and they name exactly the two walls' phase-1 contexts."""
+    lr = Learner(**SMALL)
+    jobs, l1 = _seeded_jobs(lr, returning)
+    at_return = 28000
+    phase1 = {int(np.bincount(l1[6000:12000][returning.config[6000:12000] == w]).argmax())
+              for w in (0, 1)}
+    assert jobs and all(t > 0.9 * at_return for t, _, _ in jobs)  # transitions < samples
+    for _, seeds, ids in jobs:
+        assert (seeds >= 0).mean() >= 0.35  # measured 0.534 and 0.44
+        assert {ids[s] for s in seeds[seeds >= 0]} == phase1
+    off, _ = _seeded_jobs(Learner(**SMALL, recall_seeds=False), returning)
+    assert not off
+
+
+def test_resume_with_a_pending_memory_seeded_job(returning):
+    ref = np.vstack([e.contexts for e in feed(Learner(**SMALL), returning)])
+    lr = Learner(**SMALL)
+    first, i = [], 0
+    while i < len(returning):  # until a job with memory seeds is waiting
+        first.append(lr.learn_many(returning.motor[i : i + 53], returning.sensor[i : i + 53]))
+        i += 53
+        if lr.pending is not None and lr.pending["seeds"] is not None:
+            break
+    assert i < len(returning)
+    again = Learner.from_snapshot(lr.snapshot())
+    np.testing.assert_array_equal(again.pending["seeds"], lr.pending["seeds"])
+    rest = feed(again, returning, start=i)
+    np.testing.assert_array_equal(np.vstack([e.contexts for e in first + rest]), ref)

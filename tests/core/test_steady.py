@@ -17,8 +17,8 @@ def jobs(monkeypatch, cfg, chunk, level=-1):
     seen = []
     real = learner_mod.recluster
 
-    def spy(*args):
-        part = real(*args)
+    def spy(*args, **kw):
+        part = real(*args, **kw)
         seen.append(bool(part.info.get("steady")))
         return part
 
