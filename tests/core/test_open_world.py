@@ -269,6 +269,10 @@ def test_resume_with_a_pending_memory_seeded_job(returning):
         if lr.pending is not None and lr.pending["seeds"] is not None:
             break
     assert i < len(returning)
+    bad = lr.state_dict()
+    bad["pending.seeds"] = np.full(len(bad["pending.seeds"]), lr.config.memory + 5)
+    with pytest.raises(ValueError, match="pending.seeds"):
+        Learner.from_state(bad)  # a damaged seed names the field
     again = Learner.from_snapshot(lr.snapshot())
     np.testing.assert_array_equal(again.pending["seeds"], lr.pending["seeds"])
     rest = feed(again, returning, start=i)
