@@ -58,7 +58,7 @@ class _Done:
 MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
 MIN_RECALLED = 200  # ... and to be compared with the remembered ones
 RECALL_SIMILARITY = 0.3  # a look after a change: least likeness to a remembered context
-SEED_DENSITY = 0.05  # least kernel density of a signature where it seeds a transition
+SEED_DENSITY = 0.02  # least kernel density of a signature where it seeds a transition
 
 
 class InlineExecutor:

@@ -253,7 +253,7 @@ def test_memory_seeds_give_the_returned_walls_to_their_remembered_contexts(retur
               for w in (0, 1)}
     assert jobs and all(t > 0.9 * at_return for t, _, _ in jobs)  # transitions < samples
     for _, seeds, ids in jobs:
-        assert (seeds >= 0).mean() >= 0.35  # measured 0.534 and 0.44
+        assert (seeds >= 0).mean() >= 0.45  # measured 0.812 and 0.541
         assert {ids[s] for s in seeds[seeds >= 0]} == phase1
     off, _ = _seeded_jobs(Learner(**SMALL, recall_seeds=False), returning)
     assert not off
