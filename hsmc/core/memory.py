@@ -36,16 +36,20 @@ def signature(entry: np.ndarray, centers: np.ndarray, n_points: int = N_POINTS) 
     return Signature(np.array(centers[top], dtype=float), w, float(entry.sum()))
 
 
+def _gram(at: np.ndarray, points: np.ndarray, scale: np.ndarray, width: float) -> np.ndarray:
+    """(n, m) Gaussian kernel between the points ``at`` and ``points``, in ``scale``."""
+    d2 = (((at[:, None, :] - points[None, :, :]) / scale) ** 2).sum(-1)
+    return np.exp(-d2 / (2.0 * width * width))
+
+
 def _kernel(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
-    d2 = (((a.points[:, None, :] - b.points[None, :, :]) / scale) ** 2).sum(-1)
-    return float(a.weights @ np.exp(-d2 / (2.0 * width * width)) @ b.weights)
+    return float(a.weights @ _gram(a.points, b.points, scale, width) @ b.weights)
 
 
 def density(sig: Signature, at: np.ndarray, scale: np.ndarray, width: float) -> np.ndarray:
     """Kernel density of a signature at the points ``at`` (n, d), 1.0 on a point that
     carries all of its weight: how much of the context lives there."""
-    d2 = (((at[:, None, :] - sig.points[None, :, :]) / scale) ** 2).sum(-1)
-    return np.exp(-d2 / (2.0 * width * width)) @ sig.weights
+    return _gram(at, sig.points, scale, width) @ sig.weights
 
 
 def similarity(a: Signature, b: Signature, scale: np.ndarray, width: float) -> float:
