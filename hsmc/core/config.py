@@ -132,6 +132,10 @@ class LearnerConfig:
                       Interval(Integral, 0, None))
     em_iter_search: int = _spec(5, "EM iterations per candidate k and held-out score",
                                 Interval(Integral, 1, None))
+    follow_mix: float | None = _spec(
+        0.1, "share of the flat context weights in the learnt succession matrix (where a "
+        "switch out of each context lands; null: no matrix, one weight per context)", None,
+        Interval(Real, 0, 1))
     parsimony: bool = _spec(False, "one-standard-error rule towards fewer contexts when "
                             "choosing k", _Bool())
     min_share: float = _spec(0.01, "contexts with a smaller share of the window are pruned",

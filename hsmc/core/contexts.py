@@ -14,6 +14,21 @@ EM over the window then explains the cross-context transitions at every switch b
 switch term, instead of letting them pollute the contexts (the reason the paper's
 partition caps its accuracy).
 
+Where a switch lands is either one weight per context (``weights``, the flat model) or,
+at a jump, a row of a succession matrix ``follow`` (k, k) per context left: worlds whose
+contexts come in phases (walls 0 and 2 alternate, then 1 and 3) then pay at each switch
+only for the contexts in play with the one left, not for every context of the window.
+The row of c is the contexts' share of the window's blocks of ``FOLLOW_BLOCK``
+transitions that c is in (their co-occurrence), mixed with the flat weights
+(``follow_mix``) so a switch to a context not seen together with c stays possible. Not
+the counts of which context follows which: those make any fixed succession cheap, and
+one wall cut into pieces that follow each other in order then predicts better than the
+wall (measured: translate1 split into 3-4 contexts, 3x2 at sigma 0.25 into 7-12). In a
+world without phases every context is in every block, the rows are the flat weights
+and nothing changes. A switch of the world is a jump (the reading lands away from the
+state's nearest prototypes, as in :mod:`hsmc.core.manifolds`): a local move explained
+by a switch keeps the flat weights.
+
 With commands (``commands`` = U > 1, see :mod:`hsmc.core.discretizer`) a row of the
 model is a (sensor state, command) pair ``i = s * U + u`` and its columns are sensor
 states: P(s' | s, u, c). The sequence's states are rows; what a transition lands in is
@@ -26,23 +41,37 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .em_kernels import COMPILED, estimate_step, loo_step, neighbour_arrays, posterior_step
+from .em_kernels import (
+    COMPILED,
+    estimate_step,
+    loo_step,
+    neighbour_arrays,
+    posterior_follow,
+    posterior_step,
+)
 from .recursion import backward, forward
 
-__all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors", "smooth"]
+__all__ = ["ContextModels", "JUMP", "STEP", "fit_models", "estimate_models", "follow_pair",
+           "jump_route", "loo_factors", "posterior_routed", "posteriors", "smooth", "succession",
+           "together"]
 
 
 @dataclass(frozen=True)
 class ContextModels:
     """Frozen per-context models. ``trans[i, j, c]`` = P(j | i, c), ``entry[j, c]`` =
     P(state j | switch into c), ``weights[c]`` = P(switch lands in c), ``switch`` = s;
-    ``commands``: rows per state (row ``i`` lands in state ``j = cur // commands``)."""
+    ``commands``: rows per state (row ``i`` lands in state ``j = cur // commands``);
+    ``follow[c', c]`` = P(switch lands in c | it leaves c' by a jump), which replaces
+    ``weights`` at jumps (None: the flat model); ``near`` (P, m): the nearest prototypes
+    of each state that tell a jump from a local move (the job's neighbours)."""
 
     trans: np.ndarray  # (P * commands, P, k)
     entry: np.ndarray  # (P, k)
     weights: np.ndarray  # (k,)
     switch: float
     commands: int = 1
+    follow: np.ndarray | None = None  # (k, k), rows sum to 1
+    near: np.ndarray | None = None  # (P, m) state indices, with follow
 
     @property
     def n_contexts(self) -> int:
@@ -53,11 +82,88 @@ class ContextModels:
         return self.trans.shape[1]
 
     def factors(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Stay and switch likelihood factors (T, k) of the transitions prev -> cur."""
+        """Stay and switch likelihood factors (T, k) of the transitions prev -> cur (with
+        ``follow``, the switch factor leaves where it lands to that matrix)."""
         dest = _dest(cur, self.commands)
         stay = (1.0 - self.switch) * self.trans[prev, dest]
+        if self.follow is not None:
+            return stay, self.switch * self.entry[dest]
         sw = self.switch * self.weights * self.entry[dest]
         return stay, sw
+
+    def routes(self, prev: np.ndarray, cur: np.ndarray):
+        """Where each transition's switch lands, for the recursions: ``(follows, route)``,
+        the flat weights' rows (route 0, a local move) and ``follow`` (route 1, a jump);
+        None for the flat model."""
+        if self.follow is None:
+            return None
+        return (follow_pair(self.weights, self.follow),
+                jump_route(prev, _dest(cur, self.commands), self.near, self.commands))
+
+
+STEP, JUMP = 0, 1  # routes: a local move (the flat weights), a jump (the succession)
+
+
+def jump_route(prev: np.ndarray, dest: np.ndarray, near: np.ndarray,
+               commands: int = 1) -> np.ndarray:
+    """(T,) route of each transition: JUMP where the state landed in is neither the row's
+    own sensor state nor one of its ``near`` (P, m) prototypes, else STEP."""
+    src = np.asarray(prev, dtype=np.int64) // commands if commands > 1 else prev
+    dest = np.asarray(dest, dtype=np.int64)
+    local = (near[src] == dest[:, None]).any(1) | (dest == src)
+    return np.where(local, STEP, JUMP).astype(np.int64)
+
+
+def follow_pair(weights: np.ndarray, follow: np.ndarray) -> np.ndarray:
+    """(2, k, k): the flat weights as rows (route STEP) and ``follow`` (route JUMP)."""
+    w = np.asarray(weights, dtype=float)
+    return np.stack([np.broadcast_to(w / w.sum(), follow.shape), follow])
+
+
+FOLLOW_BLOCK = 2000  # transitions per block of the contexts' co-occurrence
+
+
+def together(resp: np.ndarray, block: int = FOLLOW_BLOCK) -> np.ndarray:
+    """(k, k) co-occurrence of the contexts over consecutive blocks of ``block``
+    transitions: sum over blocks of mass(c') mass(c), from responsibilities (T, k). Summed
+    block by block in order (no BLAS), so the bits do not depend on the machine."""
+    n, k = resp.shape
+    nb = max(1, -(-n // block))
+    mass = np.zeros((nb, k))
+    np.add.at(mass, np.minimum(np.arange(n) // block, nb - 1), resp)
+    return (mass[:, :, None] * mass[:, None, :]).sum(0)
+
+
+def succession(pairs: np.ndarray, weights: np.ndarray, mix: float) -> np.ndarray:
+    """The succession matrix from (k, k) weights of context pairs (:func:`together`):
+    each row's shares, mixed with the flat weights by ``mix`` (an empty row is the
+    weights)."""
+    w = np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    rows = pairs.sum(axis=1, keepdims=True)
+    shares = np.divide(pairs, rows, out=np.zeros_like(pairs), where=rows > 0)
+    return np.where(rows > 0, (1.0 - mix) * shares + mix * w[None, :], w[None, :])
+
+
+def posterior_routed(alpha, logz, beta, a0, stay, sw, routes):
+    """numpy reference of :func:`hsmc.core.em_kernels.posterior_follow`, same bits: the
+    posteriors, the stay shares and responsibilities, the log-likelihood and the
+    switched mass (all and per context) under succession ``routes``."""
+    follows, route = routes
+    k = alpha.shape[1]
+    gamma = alpha * beta
+    gamma /= gamma.sum(axis=1, keepdims=True)
+    prior = np.vstack([a0[None, :], alpha[:-1]])
+    f = follows[route]  # (T, k, k)
+    m = 0.0 * f[:, 0, :]
+    for r in range(k):  # prior @ F_t, summed over r in order
+        m = m + prior[:, r, None] * f[:, r, :]
+    s_part = stay * prior
+    denom = s_part + sw * m
+    share = np.divide(s_part, denom, out=np.zeros_like(denom), where=denom > 0)
+    stay_resp = gamma * share
+    switched = gamma * (1.0 - share)
+    return gamma, share, stay_resp, float(logz.sum()), switched.sum(), switched.sum(0)
 
 
 def _dest(cur: np.ndarray, commands: int) -> np.ndarray:
@@ -136,6 +242,7 @@ def estimate_models(
     commands: int = 1,
     index: EMIndex | None = None,
     compiled: bool = True,
+    follow: np.ndarray | None = None,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
@@ -151,7 +258,8 @@ def estimate_models(
         trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
                                      entry_prior=entry_prior, nb_prior=nb_prior)
         return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
-                             switch=float(switch), commands=int(commands))
+                             switch=float(switch), commands=int(commands), follow=follow,
+                             near=None if follow is None else neighbours)
     dest = _dest(cur, commands)
     counts, occ, glob = _counts(prev, dest, stay_resp, occ_resp, n_states, commands)
     entry = _entry(occ, glob, entry_prior)
@@ -166,7 +274,8 @@ def estimate_models(
         back = (shared + trans_prior * back) / (shared.sum(axis=1, keepdims=True) + trans_prior)
     trans = (counts + trans_prior * back) / (rows + trans_prior)
     return ContextModels(trans=trans, entry=entry, weights=w / w.sum(), switch=float(switch),
-                         commands=int(commands))
+                         commands=int(commands), follow=follow,
+                         near=None if follow is None else neighbours)
 
 
 class EMIndex:
@@ -283,6 +392,8 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
     if ix.commands > 1:
         back = _shared(pair_sum, rows, stay_resp, ix, back, trans_prior)
     trans = (np.maximum(n_ij, 0.0) + trans_prior * back) / (np.maximum(n_i, 0.0) + trans_prior)
+    if weights is None:  # a succession matrix says where the switch lands
+        return (1.0 - switch) * trans, switch * entry_j
     w = np.asarray(weights, dtype=float)
     w = w / w.sum()
     return (1.0 - switch) * trans, switch * w * entry_j
@@ -291,16 +402,22 @@ def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
 def posteriors(models: ContextModels, prev: np.ndarray, cur: np.ndarray, alpha0=None):
     """E-step: smoothed posteriors (T, k), the within-context share of each, and the
     total log-likelihood (nats) of the window under the switching model."""
-    return smooth(*models.factors(prev, cur), alpha0)
+    return smooth(*models.factors(prev, cur), alpha0, routes=models.routes(prev, cur))
 
 
-def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None, compiled: bool = True):
+def smooth(stay: np.ndarray, sw: np.ndarray, alpha0=None, compiled: bool = True,
+           routes=None):
     """Forward-backward over given factors: posteriors, stay shares, log-likelihood.
-    ``compiled``: the normalization and shares in one pass (same bits)."""
+    ``compiled``: the normalization and shares in one pass (same bits). ``routes``: the
+    succession the factors are of (:meth:`ContextModels.routes`)."""
     k = stay.shape[1]
     a0 = np.full(k, 1.0 / k) if alpha0 is None else alpha0
-    alpha, logz = forward(stay, sw, a0)
-    beta = backward(stay, sw)
+    alpha, logz = forward(stay, sw, a0, routes)
+    beta = backward(stay, sw, routes)
+    if routes is not None and len(alpha):
+        step = posterior_follow if compiled and COMPILED else posterior_routed
+        gamma, stay_share, _, ll, _, _ = step(alpha, logz, beta, a0, stay, sw, routes)
+        return gamma, stay_share, float(ll)
     if compiled and COMPILED and len(alpha):
         gamma, stay_share, _, ll, _, _ = posterior_step(alpha, logz, beta, a0, stay, sw)
         return gamma, stay_share, float(ll)
@@ -328,6 +445,7 @@ def fit_models(
     commands: int = 1,
     index: EMIndex | None = None,
     compiled: bool = True,
+    follow_mix: float | None = None,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -335,7 +453,11 @@ def fit_models(
     transition (nats). ``index``: the transitions' :class:`EMIndex` when the caller fits
     the same transitions several times (it depends on them, ``n_states``, ``neighbours``
     and ``commands`` only). ``compiled``: the kernels of :mod:`hsmc.core.em_kernels`
-    (same bits); False runs numpy only, their reference.
+    (same bits); False runs numpy only, their reference. ``follow_mix``: learn a
+    succession matrix for the jumps (:class:`ContextModels` ``follow``; needs
+    ``neighbours``, which tell a jump from a local move) from the contexts'
+    co-occurrence (:func:`together`), mixed with the flat weights by this share; None:
+    the flat model.
     """
     k = int(labels.max()) + 1
     resp = np.zeros((len(cur), k))
@@ -352,12 +474,25 @@ def fit_models(
     a0 = np.full(k, 1.0 / k)
     n = max(len(cur), 1)
     fast = compiled and COMPILED and len(cur) > 0
+    follow = route = None
+    if follow_mix is not None and neighbours is not None and len(cur) > 0:
+        route = jump_route(index.prev, index.cur, neighbours, commands)
+        follow = succession(together(resp), weights, follow_mix)
     for _ in range(n_iter):
         stay, sw = loo_factors(
-            prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
+            prev, cur, stay_resp, occ, n_states, switch=switch,
+            weights=weights if follow is None else None,
             index=index, compiled=compiled, **priors,
         )
-        if fast:  # smooth() and the updates below in two compiled calls, same bits
+        if follow is not None:  # the same steps, with the succession matrix
+            step = posterior_follow if fast else posterior_routed
+            routes = (follow_pair(weights, follow), route)
+            alpha, logz = forward(stay, sw, a0, routes)
+            gamma, _, stay_resp, ll, total, per_context = step(
+                alpha, logz, backward(stay, sw, routes), a0, stay, sw, routes)
+            switched_sum, weights = total, per_context + 1.0
+            follow = succession(together(gamma), weights, follow_mix)
+        elif fast:  # smooth() and the updates below in two compiled calls, same bits
             alpha, logz = forward(stay, sw, a0)
             gamma, _, stay_resp, ll, total, per_context = posterior_step(
                 alpha, logz, backward(stay, sw), a0, stay, sw)
@@ -375,7 +510,8 @@ def fit_models(
         ll_old = ll
     models = estimate_models(
         prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
-        neighbours=neighbours, commands=commands, index=index, compiled=compiled, **priors
+        neighbours=neighbours, commands=commands, index=index, compiled=compiled,
+        follow=follow, **priors
     )
     return models, occ, ll
 
@@ -387,5 +523,7 @@ def load_kernels() -> None:
     n, p = 64, 6
     states = np.arange(n + 1) % p
     nbrs = np.array([[(i + 1) % p, (i + 2) % p] for i in range(p)])
-    fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1, neighbours=nbrs)
+    for mix in (None, 0.1):
+        fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1, neighbours=nbrs,
+                   follow_mix=mix)
     smooth(np.ones((4, 2)), np.full((4, 2), 0.1))

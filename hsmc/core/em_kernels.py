@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_step", "COMPILED"]
+__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow", "posterior_step",
+           "COMPILED"]
 
 
 try:
@@ -250,7 +251,7 @@ def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, 
 
 @njit(cache=True, nogil=True)
 def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
-             has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, weights,
+             has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
              entry_prior, trans_prior, nb_prior):  # pragma: no cover - compiled
     # contexts.loo_factors (compiled): the sums, the pooled counts and the factors
     n, k = stay_resp.shape
@@ -269,32 +270,42 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
         tot, pair_tot, rows_tot = _k_row_sums(stay_resp), _k_row_sums(pair_sum), _k_row_sums(rows)
     else:
         tot = pair_tot = rows_tot = np.zeros(0)
-    w = weights / _k_pairwise(weights, 0, k)
     out_stay, out_sw = np.empty((n, k)), np.empty((n, k))
     occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
     _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
         entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot, tot,
-        trans_prior, 1.0 - switch, switch * w, out_stay, out_sw)
+        trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
     return out_stay, out_sw
 
 
 @njit(cache=True, nogil=True)
-def _k_posterior_step(alpha, logz, beta, a0, stay, sw):  # pragma: no cover - compiled
-    # contexts.smooth's tail and fit_models' update of the responsibilities, one pass
+def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, route):  # pragma: no cover
+    # contexts.smooth's tail and fit_models' update of the responsibilities, one pass.
+    # With succession matrices (``follows`` not empty) a switch into c at t comes from
+    # c' in proportion to alpha[t-1, c'] F_t[c', c], F_t = follows[route[t]]; without,
+    # from anywhere (m = 1: sw * 1.0 is sw's own bits)
     n, k = alpha.shape
+    routed = follows.shape[0] > 0
     gamma, share = np.empty((n, k)), np.empty((n, k))
     stay_resp, switched = np.empty((n, k)), np.empty((n, k))
-    per_context = np.zeros(k)
+    per_context, m = np.zeros(k), np.ones(k)
     for t in range(n):
         for c in range(k):
             gamma[t, c] = alpha[t, c] * beta[t, c]
         gsum = _k_row_sum(gamma, t, k)
+        before = a0 if t == 0 else alpha[t - 1]
+        if routed:
+            f = follows[route[t]]
+            for c in range(k):
+                acc = 0.0
+                for r in range(k):
+                    acc += before[r] * f[r, c]
+                m[c] = acc
         for c in range(k):
             g = gamma[t, c] / gsum
             gamma[t, c] = g
-            before = a0[c] if t == 0 else alpha[t - 1, c]
-            s_part = stay[t, c] * before
-            denom = s_part + sw[t, c]
+            s_part = stay[t, c] * before[c]
+            denom = s_part + sw[t, c] * m[c]
             share[t, c] = s_part / denom if denom > 0 else 0.0
             stay_resp[t, c] = g * share[t, c]
             switched[t, c] = g * (1.0 - share[t, c])
@@ -372,17 +383,24 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
 
 
 def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
-             weights: np.ndarray, trans_prior: float, entry_prior: float,
+             weights: np.ndarray | None, trans_prior: float, entry_prior: float,
              nb_prior: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`hsmc.core.contexts.loo_factors` in one compiled call (callers check
     ``COMPILED``): the soft counts, their neighbours' pooled rows and the factors, with
     every sum in numpy's order, so the same bits. ``ix``: the transitions'
-    :class:`hsmc.core.contexts.EMIndex`."""
+    :class:`hsmc.core.contexts.EMIndex`. ``weights`` None: the switch factor without
+    them (a succession matrix says where a switch lands)."""
     c = np.ascontiguousarray
+    k = stay_resp.shape[1]
+    if weights is None:
+        sw_w = np.full(k, float(switch))
+    else:
+        w = np.asarray(weights, dtype=float)
+        sw_w = float(switch) * (w / w.sum())
     return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
                        ix.glob, int(ix.commands), c(stay_resp, dtype=float),
                        c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
-                       *ix.nb_arrays, float(switch), c(weights, dtype=float),
+                       *ix.nb_arrays, float(switch), c(sw_w),
                        float(entry_prior), float(trans_prior), float(nb_prior))
 
 
@@ -420,4 +438,17 @@ def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np
     total log-likelihood, and the switched mass in all and per context (the numpy steps
     of ``smooth`` and ``fit_models``, same bits)."""
     c = np.ascontiguousarray
-    return _k_posterior_step(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw))
+    k = alpha.shape[1]
+    return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
+                        np.zeros((0, k, k)), np.zeros(0, np.int64))
+
+
+def posterior_follow(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
+                     stay: np.ndarray, sw: np.ndarray, routes):
+    """:func:`posterior_step` for the model with succession matrices ``routes = (follows
+    (R, k, k), route (T,))`` (:func:`hsmc.core.contexts.posterior_routed` is the numpy
+    reference, same bits)."""
+    c = np.ascontiguousarray
+    follows, route = routes
+    return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
+                        c(follows, dtype=float), c(route, dtype=np.int64))

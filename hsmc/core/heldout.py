@@ -33,7 +33,7 @@ def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int |
     """EM of the switching model seeded by ``labels``, with the learner's priors."""
     return fit_models(prev, cur, labels, n_states, n_iter=n_iter or p.em_iter,
                       trans_prior=p.row_prior, entry_prior=p.entry_prior, neighbours=nbrs,
-                      commands=p.commands, index=index)
+                      commands=p.commands, index=index, follow_mix=p.follow_mix)
 
 
 def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -55,13 +55,14 @@ def not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
     return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
 
 
-def _spans_loglik(models: ContextModels, prev, dest, spans) -> np.ndarray:
+def _spans_loglik(models: ContextModels, prev, cur, dest, spans) -> np.ndarray:
     """Per-transition predictive log-likelihood of each held-out span, the filter
     restarted from a uniform belief at the start of every span."""
     k = models.n_contexts
     x0 = np.full(k, 1.0 / k)
     out = [filter_chain(models.trans, models.entry, models.weights, models.switch,
-                        prev[a:b], dest[a:b], x0)[1] for a, b in spans]
+                        prev[a:b], dest[a:b], x0,
+                        routes=models.routes(prev[a:b], cur[a:b]))[1] for a, b in spans]
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -99,4 +100,4 @@ class Scorer:
                                           self.neighbours, p.commands)
         models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
                                   n_iter=p.em_iter_search, nbrs=self.neighbours, index=index)
-        return _spans_loglik(models, prev, self.dest, self.spans)
+        return _spans_loglik(models, prev, cur, self.dest, self.spans)

@@ -32,10 +32,13 @@ def _shift_counts_np(counts, rows_out, cols_out, rows_in, cols_in) -> None:
 
 def _cusum_np(start: float, lp: np.ndarray, expect: float, slack: float,
               threshold: float) -> tuple[float, int]:
-    walk = start + np.cumsum(-lp - expect - slack)
-    level = walk - np.minimum(np.minimum.accumulate(walk), 0.0)
-    hit = np.flatnonzero(level > threshold)
-    return float(level[-1]), int(hit[0]) if len(hit) else -1
+    level = float(start)
+    for t, x in enumerate(np.asarray(lp, dtype=float)):
+        level = level + ((-x - expect) - slack)  # Page's recursion, one step at a time
+        level = level if level > 0.0 or level != level else 0.0
+        if level > threshold:
+            return level, t
+    return level, -1
 
 
 def _compiled():
@@ -53,16 +56,12 @@ def _compiled():
 
     @njit(cache=True, nogil=True)
     def walk(start, lp, expect, slack, threshold):  # pragma: no cover - compiled
-        acc = 0.0
-        low = np.inf
-        level = 0.0
+        # Page's recursion from the carried level, one step at a time: the same bits
+        # however the stream is cut into batches (a cumulative sum per batch would not)
+        level = start
         for t in range(len(lp)):
-            step = (-lp[t] - expect) - slack
-            acc = step if t == 0 else acc + step  # np.cumsum of the steps, then + start
-            w = start + acc
-            low = low if (low <= w or low != low) else w  # np.minimum.accumulate
-            floor = low if (low <= 0.0 or low != low) else 0.0  # np.minimum(., 0.0)
-            level = w - floor
+            level = level + ((-lp[t] - expect) - slack)
+            level = level if (level > 0.0 or level != level) else 0.0
             if level > threshold:
                 return level, t
         return level, -1

@@ -653,6 +653,8 @@ class Learner:
             m = p.models
             a.update({"part.trans": m.trans, "part.entry": m.entry, "part.weights": m.weights,
                       "part.labels": p.labels})
+            if m.follow is not None:
+                a["part.follow"], a["part.near"] = m.follow, m.near
             for i, g in enumerate(p.level_maps):
                 a[f"part.map{i}"] = g
             if p.embedding is not None:
@@ -723,7 +725,8 @@ class Learner:
         pm = meta["partition"]
         if pm is not None:
             models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
-                                   pm["switch"], cfg.commands)
+                                   pm["switch"], cfg.commands, a.get("part.follow"),
+                                   a.get("part.near"))
             emb = None
             if "part.emb.values" in a:
                 emb = Embedding(a["part.emb.values"], a["part.emb.vectors"],

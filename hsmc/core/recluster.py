@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import LearnerConfig
-from .contexts import ContextModels, EMIndex, smooth
+from .contexts import ContextModels, EMIndex, posteriors
 from .heldout import Scorer, dense, fit_labels, not_worse
 from .hierarchy import meta_levels
 from .manifolds import manifold_labels, pooled
@@ -262,14 +262,14 @@ def recluster(
     if steady:  # no spectral step: the views keep the embedding of the last full job
         graph, node = transition_graph(states // p.commands, n_states)
         emb = None
-        labels = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+        labels = dense(posteriors(prev_models, prev, cur)[0].argmax(1))
         info: dict = {"steady": True}
     else:
         heldout = Scorer(states, n_states, p, neighbours)
         parts = _manifolds(states, n_states, p, neighbours)
         side, combo_of = [], {}
         if usable:  # the contexts in effect, and fresh ones since a change, are scored
-            warm = dense(smooth(*prev_models.factors(prev, cur))[0].argmax(1))
+            warm = dense(posteriors(prev_models, prev, cur)[0].argmax(1))
             side.append(lambda: heldout(warm))  # alongside the candidate k
             if recent and 200 <= recent < len(cur) // 2:
                 def recent_job():

@@ -5,6 +5,11 @@ The context filter and its smoother are both recursions of the form
     x_t = a_t * x_{t-1} + c_t * (d_t . x_{t-1})
 
 (a diagonal plus a rank-one update: "stay in a context" plus "switch from anywhere").
+With succession matrices (``routes = (follows, route)``: transition t's switch lands by
+``F_t = follows[route[t]]``, row c: where a switch out of c lands) the update is
+``x_t = a_t * x_{t-1} + c_t * (x_{t-1} @ F_t)`` forward and
+``b_{t-1} = a_t * b_t + F_t @ (c_t * b_t)`` backward: a few contexts, so a compiled loop
+(and a plain one without numba) with the products summed in context order.
 A plain Python loop costs a few microseconds a step. For long sequences the run is cut
 into blocks: one vectorized sweep over all blocks at once builds each block's transfer
 matrix, a short loop chains the blocks, and a second vectorized sweep fills in every
@@ -38,6 +43,48 @@ def _loop(a, c, d, x0):
         out[t] = x
         logz[t] = np.log(s)
     return out, logz
+
+
+def _through(x, follow):
+    """x @ F summed over the rows in order from 0.0 (the compiled kernels' order)."""
+    acc = 0.0 * follow[0]
+    for r in range(len(x)):
+        acc = acc + x[r] * follow[r]
+    return acc
+
+
+def _normalized(y):
+    """y / sum(y) and the sum, summed in order (the compiled ``settle``'s bits)."""
+    s = 0.0
+    for v in y:
+        s += v
+    if not s > 0:
+        raise _underflow()
+    return y / s, s
+
+
+def _loop_follow(a, c, follows, route, x0):
+    """x_t = a_t x + c_t (x @ F_t), normalized: the forward filter with succession
+    matrices (``F_t = follows[route[t]]``)."""
+    n, k = a.shape
+    out, logz, x = np.empty((n, k)), np.empty(n), np.asarray(x0, dtype=float)
+    for t in range(n):
+        x, s = _normalized(a[t] * x + c[t] * _through(x, follows[route[t]]))
+        out[t] = x
+        logz[t] = np.log(s)
+    return out, logz
+
+
+def _back_follow(stay, sw, follows, route, start):
+    """b_{t-1} = stay_t b_t + F_t @ (sw_t b_t), normalized, run backwards."""
+    n = len(stay)
+    beta, x = np.empty_like(stay), start.copy()
+    beta[n - 1] = start
+    ft = np.ascontiguousarray(follows.transpose(0, 2, 1))
+    for t in range(n - 2, -1, -1):
+        x, _ = _normalized(stay[t + 1] * x + _through(sw[t + 1] * x, ft[route[t + 1]]))
+        beta[t] = x
+    return beta
 
 
 def _blocked(a, c, d, x0):
@@ -141,7 +188,7 @@ def _compiled():
         # ``loop`` over the reversed factors (a = stay, c = 1, d = sw, one step later),
         # walked backwards in place: the same operations without the reversed copies
         n, k = stay.shape
-        beta, x, y = np.empty((n, k)), start.copy(), np.empty(k)
+        beta, x, y, scratch = np.empty((n, k)), start.copy(), np.empty(k), np.empty(n)
         for j in range(k):
             beta[n - 1, j] = start[j]
         for t in range(n - 2, -1, -1):
@@ -150,20 +197,71 @@ def _compiled():
                 dx += sw[t + 1, j] * x[j]
             for j in range(k):
                 y[j] = stay[t + 1, j] * x[j] + 1.0 * dx
-            s = 0.0
-            for j in range(k):
-                s += y[j]
-            if not s > 0.0:
+            if not settle(y, x, beta, scratch, t):  # (scratch: its log, unused)
                 return beta, t
-            for j in range(k):
-                x[j] = y[j] / s
-                beta[t, j] = x[j]
         return beta, -1
 
-    return loop, chain, smoother
+    @njit(cache=True, nogil=True, inline="always")
+    def through(x, follow, xf):  # pragma: no cover - compiled
+        # xf = x @ F, each column summed over the rows in order from 0.0 (numpy: _through)
+        k = len(x)
+        for j in range(k):
+            acc = 0.0
+            for r in range(k):
+                acc += x[r] * follow[r, j]
+            xf[j] = acc
+
+    @njit(cache=True, nogil=True)
+    def loop_follow(a, c, follows, route, x0):  # pragma: no cover - compiled
+        n, k = a.shape
+        out, logz, x, y, xf = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k), np.empty(k)
+        for t in range(n):
+            through(x, follows[route[t]], xf)
+            for j in range(k):
+                y[j] = a[t, j] * x[j] + c[t, j] * xf[j]
+            if not settle(y, x, out, logz, t):
+                return out, logz, t
+        return out, logz, -1
+
+    @njit(cache=True, nogil=True)
+    def chain_follow(trans, entry, follows, route, switch, prev, cur, x0):  # pragma: no cover
+        # loop_follow on ContextModels.factors, gathered as it goes (the same bits)
+        n, k = len(prev), trans.shape[2]
+        out, logz, x, y, xf = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k), np.empty(k)
+        keep = 1.0 - switch
+        for t in range(n):
+            p, q = prev[t], cur[t]
+            through(x, follows[route[t]], xf)
+            for j in range(k):
+                y[j] = (keep * trans[p, q, j]) * x[j] + (switch * entry[q, j]) * xf[j]
+            if not settle(y, x, out, logz, t):
+                return out, logz, t
+        return out, logz, -1
+
+    @njit(cache=True, nogil=True)
+    def smoother_follow(stay, sw, follows_t, route, start):  # pragma: no cover - compiled
+        # b_{t-1} = stay_t b_t + F_t @ (sw_t b_t); follows_t holds each F.T, so F @ v is
+        # through(v, F.T)
+        n, k = stay.shape
+        beta, x, y, scratch = np.empty((n, k)), start.copy(), np.empty(k), np.empty(n)
+        v, fv = np.empty(k), np.empty(k)
+        for j in range(k):
+            beta[n - 1, j] = start[j]
+        for t in range(n - 2, -1, -1):
+            for j in range(k):
+                v[j] = sw[t + 1, j] * x[j]
+            through(v, follows_t[route[t + 1]], fv)
+            for j in range(k):
+                y[j] = stay[t + 1, j] * x[j] + fv[j]
+            if not settle(y, x, beta, scratch, t):  # (scratch: its log, unused)
+                return beta, t
+        return beta, -1
+
+    return loop, chain, smoother, loop_follow, chain_follow, smoother_follow
 
 
-_NB_LOOP, _NB_CHAIN, _NB_BACKWARD = _compiled() or (None, None, None)
+(_NB_LOOP, _NB_CHAIN, _NB_BACKWARD, _NB_LOOP_F, _NB_CHAIN_F,
+ _NB_BACKWARD_F) = _compiled() or (None,) * 6
 COMPILED = _NB_LOOP is not None  # numba kernels in use (False: the numpy fallbacks)
 
 
@@ -185,8 +283,16 @@ def _run(a, c, d, x0):
     return _blocked(a, c, d, x0)
 
 
-def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray):
-    """Filter x_t = stay_t * x_{t-1} + switch_t * sum(x_{t-1}).
+def _routes(routes):
+    follows, route = routes
+    return (np.ascontiguousarray(follows, dtype=float),
+            np.ascontiguousarray(route, dtype=np.int64))
+
+
+def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray, routes=None):
+    """Filter x_t = stay_t * x_{t-1} + switch_t * sum(x_{t-1}), or with succession
+    matrices ``routes = (follows (R, k, k), route (T,))``
+    x_t = stay_t * x_{t-1} + switch_t * (x_{t-1} @ follows[route[t]]).
 
     ``stay`` and ``switch`` are (T, k) likelihood factors, ``alpha0`` the normalized
     prior. Returns the normalized posteriors (T, k) and the log normalizers (T,), whose
@@ -194,13 +300,23 @@ def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray):
     """
     stay = np.ascontiguousarray(stay, dtype=float)
     switch = np.ascontiguousarray(switch, dtype=float)
+    if routes is not None:
+        follows, route = _routes(routes)
+        x0 = np.ascontiguousarray(alpha0, dtype=float)
+        if _NB_LOOP_F is None:
+            return _loop_follow(stay, switch, follows, route, x0)
+        out, logz, bad = _NB_LOOP_F(stay, switch, follows, route, x0)
+        if bad >= 0:
+            raise _underflow()
+        return out, logz
     if _NB_LOOP is not None:  # no rows of d: all ones
         return _run(stay, switch, np.zeros((0, stay.shape[1])), alpha0)
     return _run(stay, switch, np.ones_like(stay), np.asarray(alpha0, dtype=float))
 
 
-def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
-    """Smoother messages for :func:`forward`'s model, each normalized to sum 1.
+def backward(stay: np.ndarray, switch: np.ndarray, routes=None) -> np.ndarray:
+    """Smoother messages for :func:`forward`'s model (with the same ``routes``), each
+    normalized to sum 1.
 
     Returns beta (T, k) with beta[t] proportional to P(observations after t | context_t).
     """
@@ -209,6 +325,18 @@ def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
     if n == 0:
         return np.empty((0, k))
     start = np.full(k, 1.0 / k)
+    if routes is not None:
+        stay = np.ascontiguousarray(stay)
+        switch = np.ascontiguousarray(switch, dtype=float)
+        follows, route = _routes(routes)
+        if _NB_BACKWARD_F is None:
+            return _back_follow(stay, switch, follows, route, start)
+        beta, bad = _NB_BACKWARD_F(stay, switch,
+                                   np.ascontiguousarray(follows.transpose(0, 2, 1)), route,
+                                   start)
+        if bad >= 0:
+            raise _underflow()
+        return beta
     if _NB_BACKWARD is not None:
         beta, bad = _NB_BACKWARD(np.ascontiguousarray(stay),
                                  np.ascontiguousarray(switch, dtype=float), start)
@@ -226,23 +354,35 @@ def backward(stay: np.ndarray, switch: np.ndarray) -> np.ndarray:
 
 
 def filter_chain(trans, entry, weights, switch: float, prev: np.ndarray, cur: np.ndarray,
-                 alpha0: np.ndarray, compiled: bool = True):
+                 alpha0: np.ndarray, compiled: bool = True, routes=None):
     """:func:`forward` over the switching model's factors of the transitions prev -> cur
     (``stay = (1 - switch) trans[prev, cur]``, ``sw = switch weights entry[cur]``, as in
-    ``ContextModels.factors``), in one compiled pass: the learner's per-sample filter.
-    Bit-identical to ``forward(*models.factors(prev, cur), alpha0)`` on the compiled path;
-    ``compiled=False`` (or no numba) runs exactly that."""
+    ``ContextModels.factors``; with succession ``routes`` ``sw = switch entry[cur]`` and
+    the weights unused), in one compiled pass: the learner's per-sample filter.
+    Bit-identical to ``forward(*models.factors(prev, cur), alpha0, routes)`` on the
+    compiled path; ``compiled=False`` (or no numba) runs exactly that."""
+    ends = (np.asarray(prev, dtype=np.int64), np.asarray(cur, dtype=np.int64),
+            np.ascontiguousarray(alpha0, dtype=float))
+    if routes is not None:
+        follows, route = _routes(routes)
+        if compiled and _NB_CHAIN_F is not None:
+            return _checked(_NB_CHAIN_F(trans, entry, follows, route, float(switch), *ends))
+        stay, sw = (1.0 - switch) * trans[prev, cur], switch * entry[cur]
+        return (_loop_follow(stay, sw, follows, route, ends[2]) if not compiled
+                else forward(stay, sw, ends[2], (follows, route)))
     if compiled and _NB_CHAIN is not None:
-        out, logz, bad = _NB_CHAIN(trans, entry, weights, float(switch),
-                                   np.asarray(prev, dtype=np.int64),
-                                   np.asarray(cur, dtype=np.int64),
-                                   np.ascontiguousarray(alpha0, dtype=float))
-        if bad >= 0:
-            raise _underflow()
-        return out, logz
+        return _checked(_NB_CHAIN(trans, entry, weights, float(switch), *ends))
     stay = (1.0 - switch) * trans[prev, cur]
     sw = switch * weights * entry[cur]
     if not compiled:
         return (_loop if len(stay) <= _LOOP_MAX else _blocked)(
             stay, sw, np.ones_like(stay), np.asarray(alpha0, dtype=float))
     return forward(stay, sw, alpha0)
+
+
+def _checked(result):
+    """A compiled filter's (posteriors, log normalizers), raising on its underflow flag."""
+    out, logz, bad = result
+    if bad >= 0:
+        raise _underflow()
+    return out, logz

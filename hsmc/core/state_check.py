@@ -259,6 +259,9 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _prob("part.trans", trans, 1)
         _prob("part.entry", _arr(state, "part.entry", "f", 2, (n, k)), 0)
         _prob("part.weights", _arr(state, "part.weights", "f", 1, (k,)), 0)
+        if "part.follow" in state:  # older snapshots and follow_mix null: none
+            _prob("part.follow", _arr(state, "part.follow", "f", 2, (k, k)), 1)
+            _range("part.near", _arr(state, "part.near", "i", 2, (n, None)), 0, n)
         if len(alpha) != k:
             _fail("alpha", f"{len(alpha)} entries for {k} contexts")
         if len(level_ids[0]) != k:

@@ -41,7 +41,7 @@ def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.nd
     With commands a row ``cur`` lands in state ``cur // commands``, as in ``factors``."""
     dest = cur // models.commands if models.commands > 1 else cur
     post, logz = filter_chain(models.trans, models.entry, models.weights, models.switch,
-                              prev, dest, alpha, compiled)
+                              prev, dest, alpha, compiled, models.routes(prev, cur))
     last = post[-1] if len(post) else alpha
     return post, logz / np.log(2.0), last
 

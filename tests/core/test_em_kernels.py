@@ -83,6 +83,30 @@ def test_the_compiled_em_kernels_release_the_gil():
 
     if not em_kernels.COMPILED:
         pytest.skip("numba not installed: numpy fallback")
-    for kernel in (em_kernels._k_loo_step, em_kernels._k_posterior_step,
+    for kernel in (em_kernels._k_loo_step, em_kernels._k_posterior,
                    em_kernels._k_estimate_step):
         assert kernel.targetoptions.get("nogil") is True
+
+
+@pytest.mark.parametrize("commands", [1, 3])
+@pytest.mark.parametrize("k", [1, 3, 9])
+def test_compiled_em_fit_with_a_succession_matrix_equals_numpy(commands, k):
+    """The fit with a learnt succession matrix (where a switch out of each context lands)
+    gives numpy's bits too, the matrix included."""
+    from hsmc.core.contexts import fit_models
+
+    rng = np.random.default_rng(7 * k + commands)
+    p, n = 25, 4000
+    prev, cur, labels = _planted(rng, p, commands, n, k)
+    nbrs = np.array([rng.choice(np.delete(np.arange(p), i), 4, replace=False)
+                     for i in range(p)])
+    kw = dict(n_iter=4, trans_prior=3.0, entry_prior=1.5, neighbours=nbrs, commands=commands,
+              follow_mix=0.1)
+    fast = fit_models(prev, cur, labels, p, compiled=True, **kw)
+    slow = fit_models(prev, cur, labels, p, compiled=False, **kw)
+    for name in ("trans", "entry", "weights", "follow"):
+        np.testing.assert_array_equal(getattr(fast[0], name), getattr(slow[0], name))
+    np.testing.assert_allclose(fast[0].follow.sum(1), 1.0, rtol=1e-12)
+    assert fast[0].switch == slow[0].switch
+    np.testing.assert_array_equal(fast[1], slow[1])
+    assert fast[2] == slow[2]

@@ -36,6 +36,27 @@ def test_cusum_matches_numpy_bit_for_bit(seed):
     assert kernels.cusum(start, lp, 4.0, 0.5, threshold) == (level, hit)  # deterministic
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_cusum_does_not_depend_on_how_the_stream_is_cut(compiled):
+    """The level carried between batches is Page's recursion step by step, so cutting
+    the surprise into batches anywhere gives the same bits (a snapshot after grouped
+    messages equals one after single ones) and the textbook max(0, S + step)."""
+    rng = np.random.default_rng(5)
+    lp = -rng.gamma(2.0, 2.5, 3000)
+    whole, hit = kernels.cusum(0.0, lp, 4.0, 0.5, 1e9, compiled=compiled)
+    assert hit < 0
+    level, i = 0.0, 0
+    while i < len(lp):
+        k = int(rng.integers(1, 50))
+        level, _ = kernels.cusum(level, lp[i:i + k], 4.0, 0.5, 1e9, compiled=compiled)
+        i += k
+    assert level == whole
+    ref = 0.0
+    for x in lp:
+        ref = max(0.0, ref + ((-x - 4.0) - 0.5))
+    assert whole == ref and whole > 0.0
+
+
 def _protos(rng, n=200, p=30, d=3):
     x = rng.normal(size=(n, d)) * 3.0
     centers = rng.normal(size=(p, d)) * 3.0

@@ -9,8 +9,12 @@ from hsmc import Learner, LearnerConfig
 from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases
 
-# 80 prototypes: three walls fit, five need more at the warm-up's spacing
-SMALL = dict(window=6000, recluster_every=3000, first_recluster=1000, n_prototypes=80)
+# 80 prototypes: three walls fit, five need more at the warm-up's spacing. The vocabulary
+# on its own, with the flat switch weights (the measured ARIs below are theirs; with the
+# succession matrix the returned walls of RETURN, seeds 0-5, last 4 000 samples: 0.868
+# 0.856 0.521 0.560 0.948 0.921 against 0.777 0.965 0.625 0.557 0.940 0.939 flat)
+SMALL = dict(window=6000, recluster_every=3000, first_recluster=1000, n_prototypes=80,
+             follow_mix=None)
 APPEAR = "6000:0,1,2;14000:0-4"
 RETURN = "6000:0,1;10000:2,3;8000:0,1"
 

@@ -172,6 +172,11 @@ def test_a_change_job_takes_effect_after_its_own_delay(changing):
 RETURN = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
                      phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
 SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window in phase 2
+# The memory's mechanisms on their own, with the flat switch weights: with the succession
+# matrix (the default) this world's change detector fires 600 samples before the return
+# and the return falls into that change's scheduled job, so the recall path below is not
+# taken here (the returned walls get their old ids at sample 33 700 against 33 600).
+FLAT = dict(SMALL, follow_mix=None)
 
 
 @pytest.fixture(scope="module")
@@ -199,12 +204,12 @@ def test_a_change_back_to_a_remembered_context_is_reclustered_sooner(returning):
     since the change with its memory: back on remembered walls it re-clusters then and
     the partition takes effect recall_apply_delay later; in phase 2 (new walls, not
     remembered ones) the same look keeps the slower path."""
-    lr = Learner(**SMALL)
+    lr = Learner(**FLAT)
     jobs, at_return, l1 = _jobs(lr, returning)
     fast = [(t, r, d) for t, r, d in jobs if r == 800 and d == 1000]
     assert len(fast) == 1 and fast[0][0] > at_return  # only after the return
     assert all(d == 2000 for t, r, d in jobs if t < at_return and t > 8000)
-    off_lr = Learner(**SMALL, recall_delay=0)
+    off_lr = Learner(**FLAT, recall_delay=0)
     _, _, off = _jobs(off_lr, returning)
     span = slice(29500, 33500)  # the returned walls' first 4 000 samples after + 1 500
     got = adjusted_rand(returning.config[span], l1[span])
@@ -217,8 +222,8 @@ def test_a_change_back_to_a_remembered_context_is_reclustered_sooner(returning):
 
 
 def test_resume_with_a_pending_look_at_the_memory(returning):
-    ref = np.vstack([e.contexts for e in feed(Learner(**SMALL), returning)])
-    lr = Learner(**SMALL)
+    ref = np.vstack([e.contexts for e in feed(Learner(**FLAT), returning)])
+    lr = Learner(**FLAT)
     first = feed(lr, returning, batch=37, stop=28400)
     assert lr.recall_at > lr.n_transitions  # the look is pending
     again = Learner.from_snapshot(lr.snapshot())
@@ -246,7 +251,7 @@ def test_memory_seeds_give_the_returned_walls_to_their_remembered_contexts(retur
     transitions since the change that land where a remembered context lived given back
     to it. Only the return brings such seeds, they cover the returned walls' share of
     the data since the change, and they name exactly the two walls' phase-1 contexts."""
-    lr = Learner(**SMALL)
+    lr = Learner(**FLAT)
     jobs, l1 = _seeded_jobs(lr, returning)
     at_return = 28000
     phase1 = {int(np.bincount(l1[6000:12000][returning.config[6000:12000] == w]).argmax())
@@ -255,7 +260,7 @@ def test_memory_seeds_give_the_returned_walls_to_their_remembered_contexts(retur
     for _, seeds, ids in jobs:
         assert (seeds >= 0).mean() >= 0.45  # measured 0.812 and 0.541
         assert {ids[s] for s in seeds[seeds >= 0]} == phase1
-    off, _ = _seeded_jobs(Learner(**SMALL, recall_seeds=False), returning)
+    off, _ = _seeded_jobs(Learner(**FLAT, recall_seeds=False), returning)
     assert not off
 
 

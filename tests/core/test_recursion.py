@@ -96,3 +96,48 @@ def test_the_compiled_recursions_release_the_gil():
         pytest.skip("numba not installed: numpy fallback")
     for kernel in (recursion._NB_LOOP, recursion._NB_CHAIN):
         assert kernel.targetoptions.get("nogil") is True
+
+
+def _naive_follow(a, b, follows, route, x0):
+    x, xs, lz = x0, [], []
+    for t in range(len(a)):
+        y = a[t] * x + b[t] * (x @ follows[route[t]])
+        lz.append(np.log(y.sum()))
+        x = y / y.sum()
+        xs.append(x)
+    beta = np.full(a.shape[1], 1.0 / a.shape[1])
+    bs = [beta]
+    for t in range(len(a) - 1, 0, -1):
+        beta = a[t] * beta + follows[route[t]] @ (b[t] * beta)
+        beta = beta / beta.sum()
+        bs.append(beta)
+    return np.array(xs), np.array(lz), np.array(bs[::-1])
+
+
+@pytest.mark.parametrize("n", [1, 40, 3000])
+def test_recursions_with_a_succession_matrix(n):
+    """With succession matrices (transition t's switch out of c lands in c' with
+    follows[route[t]][c, c']) the forward filter, the smoother and the fused per-sample
+    filter follow the textbook recursion; the fused filter gives forward()'s bits, and
+    its numpy path is that recursion too."""
+    rng = np.random.default_rng(n)
+    k = 4
+    follows = np.stack([rng.dirichlet(np.ones(k), k) for _ in range(2)])
+    route = rng.integers(0, 2, n)
+    a, b = rng.random((n, k)) * 0.9, rng.random((n, k)) * 0.05
+    x0 = np.full(k, 0.25)
+    xs, lz, bs = _naive_follow(a, b, follows, route, x0)
+    post, logz = forward(a, b, x0, (follows, route))
+    np.testing.assert_allclose(post, xs, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(logz, lz, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(backward(a, b, (follows, route)), bs, rtol=1e-9, atol=1e-13)
+    trans, entry, w, s = _switching_model(rng, k=k)
+    prev, cur = rng.integers(0, 12, n), rng.integers(0, 12, n)
+    routes = (follows, route)
+    fused = recursion.filter_chain(trans, entry, w, s, prev, cur, x0, routes=routes)
+    ref = forward((1.0 - s) * trans[prev, cur], s * entry[cur], x0, routes)
+    slow = recursion.filter_chain(trans, entry, w, s, prev, cur, x0, compiled=False,
+                                  routes=routes)
+    for got, want, plain in zip(fused, ref, slow, strict=True):
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(plain, want)  # the numpy loop keeps the kernel's order
