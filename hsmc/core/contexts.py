@@ -26,6 +26,7 @@ states: P(s' | s, u, c). The sequence's states are rows; what a transition lands
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -85,8 +86,12 @@ class ContextModels:
         None for the flat model."""
         if self.follow is None:
             return None
-        return (follow_pair(self.weights, self.follow),
-                jump_route(prev, _dest(cur, self.commands), self.near, self.commands))
+        return (self._follows, jump_route(prev, _dest(cur, self.commands), self.near,
+                                          self.commands))
+
+    @cached_property
+    def _follows(self) -> np.ndarray:  # (2, k, k), built once per model (the tracker's
+        return follow_pair(self.weights, self.follow)  # filter asks for it every batch)
 
 
 def _dest(cur: np.ndarray, commands: int) -> np.ndarray:

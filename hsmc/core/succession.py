@@ -31,14 +31,38 @@ __all__ = ["FOLLOW_BLOCK", "JUMP", "STEP", "follow_pair", "jump_route", "posteri
 STEP, JUMP = 0, 1  # routes: a local move (the flat weights), a jump (the succession)
 
 
-def jump_route(prev: np.ndarray, dest: np.ndarray, near: np.ndarray,
-               commands: int = 1) -> np.ndarray:
-    """(T,) route of each transition: JUMP where the state landed in is neither the row's
-    own sensor state nor one of its ``near`` (P, m) prototypes, else STEP."""
-    src = np.asarray(prev, dtype=np.int64) // commands if commands > 1 else prev
-    dest = np.asarray(dest, dtype=np.int64)
+def _jumps_np(src, dest, near):
     local = (near[src] == dest[:, None]).any(1) | (dest == src)
     return np.where(local, STEP, JUMP).astype(np.int64)
+
+
+try:
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def _jumps(src, dest, near):  # pragma: no cover - compiled
+        # _jumps_np without its (T, m) temporaries: the tracker calls it every batch
+        out = np.empty(len(src), np.int64)
+        for t in range(len(src)):
+            s, d = src[t], dest[t]
+            hit = d == s
+            for j in range(near.shape[1]):
+                hit = hit or near[s, j] == d
+            out[t] = STEP if hit else JUMP
+        return out
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    _jumps = _jumps_np
+
+
+def jump_route(prev: np.ndarray, dest: np.ndarray, near: np.ndarray,
+               commands: int = 1, compiled: bool = True) -> np.ndarray:
+    """(T,) route of each transition: JUMP where the state landed in is neither the row's
+    own sensor state nor one of its ``near`` (P, m) prototypes, else STEP."""
+    src = np.asarray(prev, dtype=np.int64)
+    src = src // commands if commands > 1 else src
+    dest = np.ascontiguousarray(dest, dtype=np.int64)
+    near = np.ascontiguousarray(near, dtype=np.int64)
+    return (_jumps if compiled else _jumps_np)(np.ascontiguousarray(src), dest, near)
 
 
 def follow_pair(weights: np.ndarray, follow: np.ndarray) -> np.ndarray:
@@ -52,12 +76,14 @@ FOLLOW_BLOCK = 2000  # transitions per block of the contexts' co-occurrence
 
 def together(resp: np.ndarray, block: int = FOLLOW_BLOCK) -> np.ndarray:
     """(k, k) co-occurrence of the contexts over consecutive blocks of ``block``
-    transitions: sum over blocks of mass(c') mass(c), from responsibilities (T, k). Summed
-    block by block in order (no BLAS), so the bits do not depend on the machine."""
+    transitions (the last one may be shorter): sum over blocks of mass(c') mass(c), from
+    responsibilities (T, k). Each block's mass is summed in transition order (no BLAS),
+    so the bits do not depend on the machine."""
     n, k = resp.shape
-    nb = max(1, -(-n // block))
-    mass = np.zeros((nb, k))
-    np.add.at(mass, np.minimum(np.arange(n) // block, nb - 1), resp)
+    full = n // block
+    mass = resp[: full * block].reshape(full, block, k).sum(1)
+    if n > full * block or full == 0:
+        mass = np.vstack([mass, resp[full * block:].sum(0)[None]])
     return (mass[:, :, None] * mass[:, None, :]).sum(0)
 
 

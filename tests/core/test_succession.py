@@ -107,3 +107,17 @@ def test_without_the_matrix_the_models_have_none():
     _feed(lr, world)
     assert lr.partition is not None and lr.partition.models.follow is None
     assert "part.follow" not in lr.state_dict()
+
+
+def test_jump_routes_compiled_and_numpy_agree():
+    from hsmc.core.succession import JUMP, jump_route
+
+    rng = np.random.default_rng(2)
+    near = rng.integers(0, 30, (30, 5))
+    dest = rng.integers(0, 30, 4000)
+    for commands in (1, 3):
+        prev = rng.integers(0, 30 * commands, 4000)
+        a = jump_route(prev, dest, near, commands)
+        b = jump_route(prev, dest, near, commands, compiled=False)
+        np.testing.assert_array_equal(a, b)
+        assert 0.5 < (a == JUMP).mean() < 1.0
