@@ -86,12 +86,14 @@ class ContextModels:
         None for the flat model."""
         if self.follow is None:
             return None
-        return (self._follows, jump_route(prev, _dest(cur, self.commands), self.near,
-                                          self.commands))
+        return (self.follows, jump_route(prev, _dest(cur, self.commands), self.near,
+                                         self.commands))
 
     @cached_property
-    def _follows(self) -> np.ndarray:  # (2, k, k), built once per model (the tracker's
-        return follow_pair(self.weights, self.follow)  # filter asks for it every batch)
+    def follows(self) -> np.ndarray:
+        """(2, k, k) the routes' matrices (:func:`hsmc.core.succession.follow_pair`), built
+        once per model: the tracker's filter asks for them every batch."""
+        return follow_pair(self.weights, self.follow)
 
 
 def _dest(cur: np.ndarray, commands: int) -> np.ndarray:
@@ -179,8 +181,12 @@ def estimate_models(
     backs off to the global occupancy, so sparse early windows stay well defined. With
     ``neighbours`` (R, m) rows first back off to their neighbours' pooled rows.
     ``index``: these transitions' :class:`EMIndex` (built with the same neighbours and
-    commands); with it the compiled M-step runs (same bits).
+    commands); with it the compiled M-step runs (same bits). ``follow``: the succession
+    matrix the models keep; it needs ``neighbours``, which tell a jump from a local move.
     """
+    if follow is not None and neighbours is None:
+        raise ValueError("estimate_models: a succession matrix (follow) needs neighbours, "
+                         "which tell a jump from a local move")
     w = np.asarray(weights, dtype=float)
     if index is not None and compiled and COMPILED and len(cur) > 0:
         trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
@@ -230,6 +236,8 @@ class EMIndex:
         self.pair_cell[self.pair] = self.prev * n_states + self.cur
         self.nb_arrays = neighbour_arrays(self.nb)
         self._sparse = None
+        self.route = (None if neighbours is None or n == 0  # each transition's switch route
+                      else jump_route(self.prev, self.cur, neighbours, commands))
 
     def _indicators(self):
         if self._sparse is None:
@@ -404,7 +412,8 @@ def fit_models(
     fast = compiled and COMPILED and len(cur) > 0
     follow = route = None
     if follow_mix is not None and neighbours is not None and len(cur) > 0:
-        route = jump_route(index.prev, index.cur, neighbours, commands)
+        route = (index.route if index.route is not None
+                 else jump_route(index.prev, index.cur, neighbours, commands))
         follow = succession(together(resp), weights, follow_mix)
     for _ in range(n_iter):
         stay, sw = loo_factors(

@@ -16,6 +16,7 @@ import numpy as np
 from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, fit_models
 from .recursion import filter_chain
+from .succession import jump_route
 
 __all__ = ["Scorer", "dense", "fit_labels", "folds", "not_worse"]
 
@@ -55,14 +56,17 @@ def not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
     return bool(diff.mean() <= diff.std() / np.sqrt(max(len(diff), 1)))
 
 
-def _spans_loglik(models: ContextModels, prev, cur, dest, spans) -> np.ndarray:
+def _spans_loglik(models: ContextModels, prev, dest, spans, route) -> np.ndarray:
     """Per-transition predictive log-likelihood of each held-out span, the filter
-    restarted from a uniform belief at the start of every span."""
+    restarted from a uniform belief at the start of every span. ``route``: the window's
+    switch routes (the same for every candidate of a job), used with a succession."""
     k = models.n_contexts
     x0 = np.full(k, 1.0 / k)
+    routed = models.follow is not None
     out = [filter_chain(models.trans, models.entry, models.weights, models.switch,
                         prev[a:b], dest[a:b], x0,
-                        routes=models.routes(prev[a:b], cur[a:b]))[1] for a, b in spans]
+                        routes=(models.follows, route[a:b]) if routed else None)[1]
+           for a, b in spans]
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -81,6 +85,8 @@ class Scorer:
                      else np.zeros(0, np.int64))  # the held-out transitions, in score order
         self._index: EMIndex | None = None
         self._memo: dict[bytes, np.ndarray] = {}
+        self._route = (None if neighbours is None or p.follow_mix is None
+                       else jump_route(self.prev, self.dest, neighbours, p.commands))
 
     def __call__(self, labels: np.ndarray) -> np.ndarray:
         """Scores (H,) of ``labels`` (T,), one per held-out transition (``self.test``)."""
@@ -100,4 +106,4 @@ class Scorer:
                                           self.neighbours, p.commands)
         models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
                                   n_iter=p.em_iter_search, nbrs=self.neighbours, index=index)
-        return _spans_loglik(models, prev, cur, self.dest, self.spans)
+        return _spans_loglik(models, prev, self.dest, self.spans, self._route)

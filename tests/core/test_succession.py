@@ -95,6 +95,13 @@ def test_resume_keeps_the_succession_matrix_and_refuses_a_damaged_one():
     bad["part.follow"] = follow * 2.0  # rows no longer distributions
     with pytest.raises(ValueError, match="part.follow"):
         Learner.from_state(bad)
+    bad = dict(state)
+    bad["part.near"] = state["part.near"] + lr.config.n_prototypes  # no such states
+    with pytest.raises(ValueError, match="part.near"):
+        Learner.from_state(bad)
+    bad = {k: v for k, v in state.items() if k != "part.near"}
+    with pytest.raises(ValueError, match="part.near"):
+        Learner.from_state(bad)
     again = Learner.from_snapshot(lr.snapshot())
     np.testing.assert_array_equal(again.partition.models.follow, follow)
     rest = _feed(again, world, start=9000)
@@ -121,3 +128,14 @@ def test_jump_routes_compiled_and_numpy_agree():
         b = jump_route(prev, dest, near, commands, compiled=False)
         np.testing.assert_array_equal(a, b)
         assert 0.5 < (a == JUMP).mean() < 1.0
+
+
+def test_a_matrix_without_neighbours_is_refused():
+    from hsmc.core.contexts import estimate_models
+
+    states, labels = phased(0)
+    resp = np.eye(K)[labels]
+    with pytest.raises(ValueError, match="needs neighbours"):
+        estimate_models(states[:-1], states[1:], resp, resp, BLOCK * K, switch=0.01,
+                        weights=np.ones(K), trans_prior=1.0, entry_prior=1.0,
+                        follow=np.full((K, K), 1.0 / K))
