@@ -15,6 +15,8 @@ from dataclasses import dataclass, field, fields, replace
 from numbers import Integral, Real
 from typing import Any
 
+from .manifolds import NEAR_CUT
+
 __all__ = ["LearnerConfig", "Interval", "describe_fields"]
 
 
@@ -136,6 +138,10 @@ class LearnerConfig:
         0.1, "share of the flat context weights in the learnt succession matrix (where a "
         "switch out of each context lands; null: no matrix, one weight per context)", None,
         Interval(Real, 0, 1))
+    near_cut: float = _spec(
+        NEAR_CUT, "conductance in the local-move graph under which a cut between two sides at "
+        "the same motor positions makes them two manifolds (position mode; 0: only "
+        "disjoint components)", Interval(Real, 0, 1))
     parsimony: bool = _spec(False, "one-standard-error rule towards fewer contexts when "
                             "choosing k", _Bool())
     min_share: float = _spec(0.01, "contexts with a smaller share of the window are pruned",

@@ -368,11 +368,12 @@ class Learner:
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
+        motor = self._motor_coordinates() if nbrs is not None else None
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)
         seeds = self._memory_seeds(states, recent) if not steady else None
-        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds)
+        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds, motor)
         cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
@@ -382,7 +383,7 @@ class Learner:
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
-                        "recent": recent, "steady": steady, "seeds": seeds}
+                        "recent": recent, "steady": steady, "seeds": seeds, "motor": motor}
         self.next_trigger = self.n_transitions + self.interval
 
     def _memory_seeds(self, states: np.ndarray, recent: int | None) -> np.ndarray | None:
@@ -405,12 +406,22 @@ class Learner:
         seeds = pick[self.protos.dest(np.asarray(states[len(states) - n:]))]
         return seeds if (seeds >= 0).any() else None
 
-    def _submit(self, states, k_hint, prev_models, nbrs, recent, steady, seeds=None):
+    def _motor_coordinates(self) -> np.ndarray | None:
+        """The prototypes' motor coordinates (P, dm) in position mode (for the job's nearly
+        disjoint manifolds); None with commands, where states are sensor readings."""
+        if self.config.motor == "command":
+            return None
+        return np.array(self.protos.centers[:, : self.protos.n_motor], dtype=float)
+
+    def _submit(self, states, k_hint, prev_models, nbrs, recent, steady, seeds=None,
+                motor=None):
         """Hand a re-clustering job to the executor (its scores to ``job_map``, if set:
         a process pool cannot take a thread pool's map, so none is passed by default)."""
         kw = {"pmap": self.job_map} if self.job_map is not None else {}
         if seeds is not None:
             kw["seeds"] = seeds
+        if motor is not None:
+            kw["motor"] = motor
         return self.executor.submit(recluster, states, self.config.n_prototypes,
                                     self.config, k_hint, prev_models, nbrs, recent, steady, **kw)
 
@@ -673,6 +684,8 @@ class Learner:
                 a["pending.neighbours"] = pend["neighbours"]
             if pend.get("seeds") is not None:
                 a["pending.seeds"] = pend["seeds"]
+            if pend.get("motor") is not None:
+                a["pending.motor"] = pend["motor"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
                                "k_hint": pend["k_hint"], "recent": pend["recent"],
                                "steady": pend["steady"]}
@@ -743,10 +756,12 @@ class Learner:
                     else None)
             steady = bool(pend.get("steady", False))  # older snapshots: a full job
             seeds = (a["pending.seeds"].astype(np.int64) if "pending.seeds" in a else None)
+            motor = (a["pending.motor"].astype(float) if "pending.motor" in a
+                     else None)  # older snapshots: the job without nearly disjoint manifolds
             future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady,
-                                  seeds)
+                                  seeds, motor)
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
-                            "steady": steady, "seeds": seeds,
+                            "steady": steady, "seeds": seeds, "motor": motor,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod

@@ -132,13 +132,16 @@ def _search_k(
     return chosen, {k: float(v.mean()) for k, v in logs.items()}
 
 
-def _manifolds(states, n_states, p: LearnerConfig, neighbours) -> np.ndarray | None:
+def _manifolds(states, n_states, p: LearnerConfig, neighbours, motor=None) -> np.ndarray | None:
     """Labels of the window's transitions by disjoint manifold (:mod:`hsmc.core.manifolds`),
     in position mode: a switch between positional contingencies is a jump at one motor
-    position; with commands, laws share their states and a component is a region."""
+    position; with commands, laws share their states and a component is a region.
+    ``motor`` (the states' motor coordinates) lets nearly disjoint manifolds count too."""
     if neighbours is None or p.motor == "command":
         return None
-    return manifold_labels(states, neighbours, n_states)
+    if not p.near_cut:
+        motor = None
+    return manifold_labels(states, neighbours, n_states, motor=motor, cut=p.near_cut)
 
 
 def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
@@ -199,7 +202,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     return labels, k, emb, graph, node, scores
 
 
-def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours):
+def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours, motor=None):
     """The contexts in effect for the window, plus fresh contexts for its last ``recent``
     transitions (those since a detected change), clustered on their own: a context that
     appeared since the change is seeded from its own data instead of being outvoted by
@@ -207,7 +210,7 @@ def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours)
     sub_states = states[-(recent + 1):]
     sub, *_ = _spectral_labels(sub_states, n_states, p, None,
                                Scorer(sub_states, n_states, p, neighbours),
-                               _manifolds(sub_states, n_states, p, neighbours))
+                               _manifolds(sub_states, n_states, p, neighbours, motor))
     out = warm.copy()
     out[-recent:] = int(warm.max()) + 1 + sub
     return dense(out)
@@ -236,6 +239,7 @@ def recluster(
     steady: bool = False,
     pmap: Map = map,
     seeds: np.ndarray | None = None,
+    motor: np.ndarray | None = None,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
@@ -255,7 +259,8 @@ def recluster(
     the kernels release the GIL); the partition does not depend on it. ``seeds``: for
     the last ``len(seeds)`` transitions, the remembered context each lands in (-1: none),
     from the learner's context memory; the contexts in effect with those transitions
-    given to the remembered contexts are one more candidate."""
+    given to the remembered contexts are one more candidate. ``motor`` (P, dm): the
+    prototypes' motor coordinates (position mode), for the nearly disjoint manifolds."""
     prev, cur = states[:-1], states[1:]
     usable = prev_models is not None and not p.k and prev_models.n_states == n_states
     steady = steady and usable
@@ -266,7 +271,7 @@ def recluster(
         info: dict = {"steady": True}
     else:
         heldout = Scorer(states, n_states, p, neighbours)
-        parts = _manifolds(states, n_states, p, neighbours)
+        parts = _manifolds(states, n_states, p, neighbours, motor)
         side, combo_of = [], {}
         if usable:  # the contexts in effect, and fresh ones since a change, are scored
             warm = dense(posteriors(prev_models, prev, cur)[0].argmax(1))
@@ -274,7 +279,7 @@ def recluster(
             if recent and 200 <= recent < len(cur) // 2:
                 def recent_job():
                     combo_of["labels"] = _with_recent(warm, states, recent, n_states, p,
-                                                      neighbours)
+                                                      neighbours, motor)
                     return heldout(combo_of["labels"])
                 side.append(recent_job)
             if seeds is not None and (seeds >= 0).any() and len(seeds) < len(cur):

@@ -307,6 +307,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         if "pending.neighbours" in state:
             nb = _arr(state, "pending.neighbours", "i", 2, (n, None))
             _range("pending.neighbours", nb, 0, n)
+        if "pending.motor" in state:  # the prototypes' motor coordinates at the trigger
+            _arr(state, "pending.motor", "f", 2, (n, None))
         if "pending.seeds" in state:  # the memory's guess for the transitions since a change
             seeds = _arr(state, "pending.seeds", "i", 1)
             if len(seeds) > (pend.get("recent") or 0):

@@ -1,7 +1,10 @@
 """Disjoint manifolds (hsmc/core/manifolds.py): with the jumps left out, the window's
-states fall apart into one component per manifold that shares no states with another."""
+states fall apart into one component per manifold that shares no states with another;
+with the states' motor coordinates, nearly disjoint manifolds (joined by a few local
+moves, at the same motor positions) are cut apart too."""
 
 import numpy as np
+import pytest
 
 from hsmc import Learner
 from hsmc.core.manifolds import manifold_labels, pooled
@@ -41,14 +44,57 @@ def test_two_lines_joined_only_by_jumps_are_two_manifolds():
     assert adjusted_rand(truth, lab) == 1.0  # every transition by the line it lands on
 
 
+def _positions(n_per: int, n_lines: int) -> np.ndarray:
+    """The motor coordinate of each line prototype: its position along the line."""
+    return np.tile(np.arange(n_per, dtype=float), n_lines)[:, None]
+
+
 def test_one_line_or_lines_joined_by_local_moves_are_no_candidate():
     rng = np.random.default_rng(1)
     one, _ = _walk(rng, 40, 1, 4000, switch=0.0)
     assert manifold_labels(one, _line_neighbours(40, 1), 40) is None
+    # a slow walk's cheapest cut is across the line's length: it separates motor
+    # positions, so it is no manifold boundary however few moves cross it
+    assert manifold_labels(one, _line_neighbours(40, 1), 40, motor=_positions(40, 1)) is None
     seq, _ = _walk(rng, 40, 2, 4000, switch=0.08)
     nb = _line_neighbours(40, 2)
-    nb[0, 0] = 40  # one local move between the lines: connected, one manifold
+    nb[0, 0] = 40  # one local move between the lines: connected, one component
     assert manifold_labels(seq, nb, 80) is None
+    # lines that are one band: every switch is a local move (to the same position)
+    band = np.hstack([_line_neighbours(40, 2), (np.arange(80) + 40)[:, None] % 80])
+    seq, _ = _walk(rng, 40, 2, 4000, switch=0.2)
+    assert manifold_labels(seq, band, 80, motor=_positions(40, 2)) is None
+
+
+def test_lines_joined_by_a_few_local_moves_are_nearly_disjoint_manifolds():
+    """Where two walls' curves pass near each other a few switches are local moves and
+    the lines are one component; at the same motor positions, cut by almost no local
+    move, they are still two manifolds (three lines: the cut recurses)."""
+    rng = np.random.default_rng(3)
+    for n_lines in (2, 3):
+        seq, truth = _walk(rng, 40, n_lines, 6000, switch=0.08)
+        nb = _line_neighbours(40, n_lines)
+        for line in range(1, n_lines):  # local moves at positions 0, 1 to the line before
+            nb[line * 40 + np.arange(2), 0] = (line - 1) * 40 + np.arange(2)
+        if n_lines == 2:
+            assert manifold_labels(seq, nb, 80) is None  # one component
+        lab = manifold_labels(seq, nb, 40 * n_lines, motor=_positions(40, n_lines))
+        assert lab is not None and lab.max() == n_lines - 1
+        # measured 0.867 and 0.973: the linked ends' few states go to either side
+        assert adjusted_rand(truth, lab) >= 0.8
+
+
+def test_two_walls_with_a_slow_motor_walk_are_two_contexts():
+    """translate2 at sigma_m 0.25: the heading walk is slower than the walls' switches,
+    so the spectral step cut the heading range in two and held-out scoring kept one
+    context (ari 0.000 on seeds 0 and 2 over the second half of 20 000 steps) until the
+    nearly disjoint manifolds (measured 0.994 and 0.994)."""
+    for seed in (0, 2):
+        c = WallWorld(WorldConfig(distances=(1.0, 1.5), sigma_m=0.25), seed=seed).step(20000)
+        assert adjusted_rand(c.config[10000:], _contexts(Learner(), c, 0, 20000)[10000:, 0]) >= 0.97
+    # near_cut=0: only disjoint components, the previous candidate (measured 0.000)
+    off = _contexts(Learner(near_cut=0.0), c, 0, 20000)
+    assert adjusted_rand(c.config[10000:], off[10000:, 0]) <= 0.2
 
 
 def test_a_tiny_component_is_unknown_not_a_manifold():
@@ -93,3 +139,30 @@ def test_contexts_that_pool_two_disjoint_walls_give_way_on_a_tie():
     ctx = np.vstack([lr.learn_many(c.motor[i : i + 100], c.sensor[i : i + 100]).contexts
                      for i in range(0, 12000, 100)])
     assert adjusted_rand(c.config[8000:], ctx[8000:, 0]) >= 0.97
+
+
+def _contexts(lr: Learner, c, start: int, stop: int, batch: int = 100) -> np.ndarray:
+    return np.vstack([lr.learn_many(c.motor[i : i + batch], c.sensor[i : i + batch]).contexts
+                      for i in range(start, stop, batch)])
+
+
+def test_resume_with_a_pending_job_keeps_its_motor_coordinates():
+    """The job's motor coordinates are part of its inputs: a snapshot with a job pending
+    resumes to the same bits, and a damaged ``pending.motor`` is refused by name."""
+    c = WallWorld(WorldConfig(distances=(1.0, 1.5), sigma_m=0.25), seed=0).step(12000)
+    ref = _contexts(Learner(), c, 0, 12000)
+    lr, i = Learner(), 0
+    first = []
+    while i < 12000:  # until the first job is waiting: the one the cut decides (a job
+        first.append(lr.learn_many(c.motor[i : i + 100], c.sensor[i : i + 100]).contexts)
+        i += 100  # resumed without the coordinates gives other contexts, measured)
+        if lr.pending is not None:
+            break
+    assert lr.pending["motor"].shape == (lr.config.n_prototypes, 1)
+    bad = lr.state_dict()
+    bad["pending.motor"] = bad["pending.motor"][:-1]
+    with pytest.raises(ValueError, match="pending.motor"):
+        Learner.from_state(bad)
+    again = Learner.from_snapshot(lr.snapshot())
+    rest = _contexts(again, c, i, 12000)
+    np.testing.assert_array_equal(np.vstack(first + [rest]), ref)

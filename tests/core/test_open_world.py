@@ -176,7 +176,10 @@ SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window 
 # matrix (the default) this world's change detector fires 600 samples before the return
 # and the return falls into that change's scheduled job, so the recall path below is not
 # taken here (the returned walls get their old ids at sample 33 700 against 33 600).
-FLAT = dict(SMALL, follow_mix=None)
+# Nor the nearly disjoint manifolds (near_cut): they find walls 0, 1 apart sooner and the
+# run takes another path (the recall test's span: ARI 0.351, not 0.820; the ARI of the
+# last 9 000 samples 0.55 -> 0.90), on which the look at the memory is not taken either.
+FLAT = dict(SMALL, follow_mix=None, near_cut=0.0)
 
 
 @pytest.fixture(scope="module")
