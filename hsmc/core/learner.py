@@ -72,7 +72,9 @@ class InlineExecutor:
 class Learner:
     """Online, hierarchical learner of sensorimotor contexts (see the README).
 
-    ``executor`` runs the re-clustering jobs (inline by default); ``job_map`` runs the
+    ``executor`` runs the re-clustering jobs (inline by default; anything with the
+    ``concurrent.futures.Executor`` call ``submit(fn, *args, **kwargs)``, as the job's
+    optional inputs go by keyword); ``job_map`` runs the
     independent scores inside a job (``map`` by default; a thread pool's ``map`` lets a
     job use several cores, as its kernels release the GIL). Neither changes an estimate."""
 

@@ -88,24 +88,24 @@ class Gate:
     takes as long as the test wants)."""
 
     def __init__(self) -> None:
-        self.jobs: list[tuple[Future, Any, tuple]] = []
+        self.jobs: list[tuple[Future, Any, tuple, dict]] = []
         self.lock = threading.Lock()
         self.open = False  # once open, jobs run at submission
 
-    def submit(self, fn: Any, *args: Any) -> Future:
+    def submit(self, fn: Any, *args: Any, **kw: Any) -> Future:
         fut: Future = Future()
         with self.lock:
             if not self.open:
-                self.jobs.append((fut, fn, args))
+                self.jobs.append((fut, fn, args, kw))
                 return fut
-        fut.set_result(fn(*args))
+        fut.set_result(fn(*args, **kw))
         return fut
 
     def run_all(self, open_: bool = False) -> None:
         with self.lock:
             jobs, self.jobs, self.open = self.jobs, [], self.open or open_
-        for fut, fn, args in jobs:
-            fut.set_result(fn(*args))
+        for fut, fn, args, kw in jobs:
+            fut.set_result(fn(*args, **kw))
 
 
 class Pub:
@@ -144,10 +144,11 @@ def test_an_agent_waiting_for_its_job_holds_its_messages_and_the_others_go_on() 
         svc.serve(fast[j:j + 7])
         svc.serve(slow[i:i + 1])  # and slow's new messages queue behind its held ones
         i += 1
-        for fut, fn, args in list(gate.jobs):
+        for job in list(gate.jobs):
+            fut, fn, args, kw = job
             if fut is not svc.processors["slow"].learner.pending["future"]:
-                gate.jobs.remove((fut, fn, args))
-                fut.set_result(fn(*args))
+                gate.jobs.remove(job)
+                fut.set_result(fn(*args, **kw))
     assert fast_lr.n_samples == svc.processors["fast"].counters.samples > 2900
     assert len(svc._pubs["slow"][0].out) == before  # slow learned nothing meanwhile
     gate.run_all()
