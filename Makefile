@@ -30,6 +30,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.library --long
+	$(PY) -m benchmarks.routes
 	$(PY) -m benchmarks.service
 	$(PY) -m benchmarks.rerun_overhead
 

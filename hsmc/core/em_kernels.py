@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .recursion import flat_rows
+
 __all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow", "posterior_step",
            "COMPILED"]
 
@@ -279,11 +281,12 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
 
 
 @njit(cache=True, nogil=True)
-def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, route):  # pragma: no cover
+def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route):  # pragma: no cover
     # contexts.smooth's tail and fit_models' update of the responsibilities, one pass.
     # With succession matrices (``follows`` not empty) a switch into c at t comes from
-    # c' in proportion to alpha[t-1, c'] F_t[c', c], F_t = follows[route[t]]; without,
-    # from anywhere (m = 1: sw * 1.0 is sw's own bits)
+    # c' in proportion to alpha[t-1, c'] F_t[c', c], F_t = follows[route[t]] (with equal
+    # rows, ``flat``: sum(alpha[t-1]) F_t[0, c]); without, from anywhere (m = 1: sw * 1.0
+    # is sw's own bits)
     n, k = alpha.shape
     routed = follows.shape[0] > 0
     gamma, share = np.empty((n, k)), np.empty((n, k))
@@ -296,11 +299,18 @@ def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, route):  # pragma: no
         before = a0 if t == 0 else alpha[t - 1]
         if routed:
             f = follows[route[t]]
-            for c in range(k):
-                acc = 0.0
+            if flat[route[t]]:
+                total_before = 0.0
                 for r in range(k):
-                    acc += before[r] * f[r, c]
-                m[c] = acc
+                    total_before += before[r]
+                for c in range(k):
+                    m[c] = total_before * f[0, c]
+            else:
+                for c in range(k):
+                    acc = 0.0
+                    for r in range(k):
+                        acc += before[r] * f[r, c]
+                    m[c] = acc
         for c in range(k):
             g = gamma[t, c] / gsum
             gamma[t, c] = g
@@ -440,7 +450,7 @@ def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np
     c = np.ascontiguousarray
     k = alpha.shape[1]
     return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
-                        np.zeros((0, k, k)), np.zeros(0, np.int64))
+                        np.zeros((0, k, k)), np.zeros(0, np.bool_), np.zeros(0, np.int64))
 
 
 def posterior_follow(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
@@ -450,5 +460,6 @@ def posterior_follow(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: 
     reference, same bits)."""
     c = np.ascontiguousarray
     follows, route = routes
+    follows = c(follows, dtype=float)
     return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
-                        c(follows, dtype=float), c(route, dtype=np.int64))
+                        follows, flat_rows(follows), c(route, dtype=np.int64))

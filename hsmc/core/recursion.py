@@ -9,7 +9,10 @@ With succession matrices (``routes = (follows, route)``: transition t's switch l
 ``F_t = follows[route[t]]``, row c: where a switch out of c lands) the update is
 ``x_t = a_t * x_{t-1} + c_t * (x_{t-1} @ F_t)`` forward and
 ``b_{t-1} = a_t * b_t + F_t @ (c_t * b_t)`` backward: a few contexts, so a compiled loop
-(and a plain one without numba) with the products summed in context order.
+(and a plain one without numba) with the products summed in context order. A route
+whose matrix has equal rows (the flat weights w of a local move) is rank one:
+``x @ F = sum(x) w`` and ``F @ v = (w . v) 1``, k products instead of k^2 (``flat_rows``
+tells which routes are; both paths take the shortcut, so they keep the same bits).
 A plain Python loop costs a few microseconds a step. For long sequences the run is cut
 into blocks: one vectorized sweep over all blocks at once builds each block's transfer
 matrix, a short loop chains the blocks, and a second vectorized sweep fills in every
@@ -24,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["forward", "backward", "filter_chain", "COMPILED"]
+__all__ = ["forward", "backward", "filter_chain", "flat_rows", "COMPILED"]
 
 _LOOP_MAX = 48  # below this many steps the plain loop is faster
 
@@ -45,12 +48,38 @@ def _loop(a, c, d, x0):
     return out, logz
 
 
-def _through(x, follow):
-    """x @ F summed over the rows in order from 0.0 (the compiled kernels' order)."""
+def flat_rows(follows: np.ndarray) -> np.ndarray:
+    """(R,) whether each route's matrix (R, k, k) has equal rows: a switch by it lands by
+    one weight vector wherever it came from, so its products are rank one."""
+    follows = np.asarray(follows)
+    return (follows == follows[:, :1, :]).all(axis=(1, 2))
+
+
+def _in_order(x) -> float:
+    """sum(x) from 0.0 in index order (the compiled kernels' order)."""
+    s = 0.0
+    for v in x:
+        s += v
+    return s
+
+
+def _through(x, follow, flat=False):
+    """x @ F summed over the rows in order from 0.0 (the compiled kernels' order); with
+    equal rows (``flat``), sum(x) times the row."""
+    if flat:
+        return _in_order(x) * follow[0]
     acc = 0.0 * follow[0]
     for r in range(len(x)):
         acc = acc + x[r] * follow[r]
     return acc
+
+
+def _into(follow, v, flat=False):
+    """F @ v summed over the columns in order (the compiled kernels' order); with equal
+    rows (``flat``), the one dot product w . v for every row."""
+    if flat:
+        return np.full(len(v), _in_order(follow[0] * v))
+    return _through(v, follow.T)
 
 
 def _normalized(y):
@@ -68,8 +97,10 @@ def _loop_follow(a, c, follows, route, x0):
     matrices (``F_t = follows[route[t]]``)."""
     n, k = a.shape
     out, logz, x = np.empty((n, k)), np.empty(n), np.asarray(x0, dtype=float)
+    flat = flat_rows(follows)
     for t in range(n):
-        x, s = _normalized(a[t] * x + c[t] * _through(x, follows[route[t]]))
+        r = route[t]
+        x, s = _normalized(a[t] * x + c[t] * _through(x, follows[r], flat[r]))
         out[t] = x
         logz[t] = np.log(s)
     return out, logz
@@ -80,9 +111,10 @@ def _back_follow(stay, sw, follows, route, start):
     n = len(stay)
     beta, x = np.empty_like(stay), start.copy()
     beta[n - 1] = start
-    ft = np.ascontiguousarray(follows.transpose(0, 2, 1))
+    flat = flat_rows(follows)
     for t in range(n - 2, -1, -1):
-        x, _ = _normalized(stay[t + 1] * x + _through(sw[t + 1] * x, ft[route[t + 1]]))
+        r = route[t + 1]
+        x, _ = _normalized(stay[t + 1] * x + _into(follows[r], sw[t + 1] * x, flat[r]))
         beta[t] = x
     return beta
 
@@ -202,21 +234,41 @@ def _compiled():
         return beta, -1
 
     @njit(cache=True, nogil=True, inline="always")
-    def through(x, follow, xf):  # pragma: no cover - compiled
-        # xf = x @ F, each column summed over the rows in order from 0.0 (numpy: _through)
+    def through(x, follow, xf, flat):  # pragma: no cover - compiled
+        # xf = x @ F, each column summed over the rows in order from 0.0 (numpy: _through);
+        # equal rows: sum(x) times the row
         k = len(x)
+        if flat:
+            s = 0.0
+            for r in range(k):
+                s += x[r]
+            for j in range(k):
+                xf[j] = s * follow[0, j]
+            return
         for j in range(k):
             acc = 0.0
             for r in range(k):
                 acc += x[r] * follow[r, j]
             xf[j] = acc
 
+    @njit(cache=True, nogil=True, inline="always")
+    def into(follow, v, fv, flat):  # pragma: no cover - compiled
+        # fv = F @ v, each row summed over the columns in order from 0.0 (numpy: _into);
+        # equal rows: the one dot product w . v
+        if not flat:
+            through(v, follow.T, fv, False)
+            return
+        acc = 0.0
+        for r in range(len(v)):
+            acc += follow[0, r] * v[r]
+        fv[:] = acc
+
     @njit(cache=True, nogil=True)
-    def loop_follow(a, c, follows, route, x0):  # pragma: no cover - compiled
+    def loop_follow(a, c, follows, flat, route, x0):  # pragma: no cover - compiled
         n, k = a.shape
         out, logz, x, y, xf = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k), np.empty(k)
         for t in range(n):
-            through(x, follows[route[t]], xf)
+            through(x, follows[route[t]], xf, flat[route[t]])
             for j in range(k):
                 y[j] = a[t, j] * x[j] + c[t, j] * xf[j]
             if not settle(y, x, out, logz, t):
@@ -224,14 +276,15 @@ def _compiled():
         return out, logz, -1
 
     @njit(cache=True, nogil=True)
-    def chain_follow(trans, entry, follows, route, switch, prev, cur, x0):  # pragma: no cover
+    def chain_follow(trans, entry, follows, flat, route, switch, prev, cur,
+                     x0):  # pragma: no cover - compiled
         # loop_follow on ContextModels.factors, gathered as it goes (the same bits)
         n, k = len(prev), trans.shape[2]
         out, logz, x, y, xf = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k), np.empty(k)
         keep = 1.0 - switch
         for t in range(n):
             p, q = prev[t], cur[t]
-            through(x, follows[route[t]], xf)
+            through(x, follows[route[t]], xf, flat[route[t]])
             for j in range(k):
                 y[j] = (keep * trans[p, q, j]) * x[j] + (switch * entry[q, j]) * xf[j]
             if not settle(y, x, out, logz, t):
@@ -239,9 +292,8 @@ def _compiled():
         return out, logz, -1
 
     @njit(cache=True, nogil=True)
-    def smoother_follow(stay, sw, follows_t, route, start):  # pragma: no cover - compiled
-        # b_{t-1} = stay_t b_t + F_t @ (sw_t b_t); follows_t holds each F.T, so F @ v is
-        # through(v, F.T)
+    def smoother_follow(stay, sw, follows, flat, route, start):  # pragma: no cover
+        # b_{t-1} = stay_t b_t + F_t @ (sw_t b_t)
         n, k = stay.shape
         beta, x, y, scratch = np.empty((n, k)), start.copy(), np.empty(k), np.empty(n)
         v, fv = np.empty(k), np.empty(k)
@@ -250,7 +302,7 @@ def _compiled():
         for t in range(n - 2, -1, -1):
             for j in range(k):
                 v[j] = sw[t + 1, j] * x[j]
-            through(v, follows_t[route[t + 1]], fv)
+            into(follows[route[t + 1]], v, fv, flat[route[t + 1]])
             for j in range(k):
                 y[j] = stay[t + 1, j] * x[j] + fv[j]
             if not settle(y, x, beta, scratch, t):  # (scratch: its log, unused)
@@ -285,8 +337,8 @@ def _run(a, c, d, x0):
 
 def _routes(routes):
     follows, route = routes
-    return (np.ascontiguousarray(follows, dtype=float),
-            np.ascontiguousarray(route, dtype=np.int64))
+    follows = np.ascontiguousarray(follows, dtype=float)
+    return follows, flat_rows(follows), np.ascontiguousarray(route, dtype=np.int64)
 
 
 def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray, routes=None):
@@ -301,11 +353,11 @@ def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray, routes=Non
     stay = np.ascontiguousarray(stay, dtype=float)
     switch = np.ascontiguousarray(switch, dtype=float)
     if routes is not None:
-        follows, route = _routes(routes)
+        follows, flat, route = _routes(routes)
         x0 = np.ascontiguousarray(alpha0, dtype=float)
         if _NB_LOOP_F is None:
             return _loop_follow(stay, switch, follows, route, x0)
-        out, logz, bad = _NB_LOOP_F(stay, switch, follows, route, x0)
+        out, logz, bad = _NB_LOOP_F(stay, switch, follows, flat, route, x0)
         if bad >= 0:
             raise _underflow()
         return out, logz
@@ -328,12 +380,10 @@ def backward(stay: np.ndarray, switch: np.ndarray, routes=None) -> np.ndarray:
     if routes is not None:
         stay = np.ascontiguousarray(stay)
         switch = np.ascontiguousarray(switch, dtype=float)
-        follows, route = _routes(routes)
+        follows, flat, route = _routes(routes)
         if _NB_BACKWARD_F is None:
             return _back_follow(stay, switch, follows, route, start)
-        beta, bad = _NB_BACKWARD_F(stay, switch,
-                                   np.ascontiguousarray(follows.transpose(0, 2, 1)), route,
-                                   start)
+        beta, bad = _NB_BACKWARD_F(stay, switch, follows, flat, route, start)
         if bad >= 0:
             raise _underflow()
         return beta
@@ -364,9 +414,10 @@ def filter_chain(trans, entry, weights, switch: float, prev: np.ndarray, cur: np
     ends = (np.asarray(prev, dtype=np.int64), np.asarray(cur, dtype=np.int64),
             np.ascontiguousarray(alpha0, dtype=float))
     if routes is not None:
-        follows, route = _routes(routes)
+        follows, flat, route = _routes(routes)
         if compiled and _NB_CHAIN_F is not None:
-            return _checked(_NB_CHAIN_F(trans, entry, follows, route, float(switch), *ends))
+            return _checked(_NB_CHAIN_F(trans, entry, follows, flat, route, float(switch),
+                                        *ends))
         stay, sw = (1.0 - switch) * trans[prev, cur], switch * entry[cur]
         return (_loop_follow(stay, sw, follows, route, ends[2]) if not compiled
                 else forward(stay, sw, ends[2], (follows, route)))

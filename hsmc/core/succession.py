@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .recursion import flat_rows
+
 __all__ = ["FOLLOW_BLOCK", "JUMP", "STEP", "follow_pair", "jump_route", "posterior_routed",
            "succession", "together"]
 
@@ -109,8 +111,12 @@ def posterior_routed(alpha, logz, beta, a0, stay, sw, routes):
     prior = np.vstack([a0[None, :], alpha[:-1]])
     f = follows[route]  # (T, k, k)
     m = 0.0 * f[:, 0, :]
-    for r in range(k):  # prior @ F_t, summed over r in order
+    total = 0.0 * prior[:, 0]
+    for r in range(k):  # prior @ F_t, summed over r in order; and sum(prior), in order
         m = m + prior[:, r, None] * f[:, r, :]
+        total = total + prior[:, r]
+    flat = flat_rows(follows)[route]  # equal rows: sum(prior) times the row (kernel's bits)
+    m = np.where(flat[:, None], total[:, None] * f[:, 0, :], m)
     s_part = stay * prior
     denom = s_part + sw * m
     share = np.divide(s_part, denom, out=np.zeros_like(denom), where=denom > 0)

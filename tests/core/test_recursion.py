@@ -141,3 +141,30 @@ def test_recursions_with_a_succession_matrix(n):
     for got, want, plain in zip(fused, ref, slow, strict=True):
         np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(plain, want)  # the numpy loop keeps the kernel's order
+
+
+@pytest.mark.parametrize("n", [1, 7, 300])
+def test_a_route_with_equal_rows_takes_the_rank_one_shortcut(n):
+    """A local move's matrix has the flat weights in every row: x @ F = sum(x) w and
+    F @ v = (w . v) 1. flat_rows finds such routes; with one, the recursions still follow
+    the textbook recursion, and the compiled kernels and the numpy loops (which take the
+    same shortcut) give the same bits."""
+    rng = np.random.default_rng(10 + n)
+    k = 5
+    w = rng.dirichlet(np.ones(k))
+    follows = np.stack([np.tile(w, (k, 1)), rng.dirichlet(np.ones(k), k)])
+    assert recursion.flat_rows(follows).tolist() == [True, False]
+    route = rng.integers(0, 2, n)
+    a, b = rng.random((n, k)) * 0.9, rng.random((n, k)) * 0.05
+    x0 = rng.dirichlet(np.ones(k))
+    xs, lz, bs = _naive_follow(a, b, follows, route, x0)
+    post, logz = forward(a, b, x0, (follows, route))
+    beta = backward(a, b, (follows, route))
+    np.testing.assert_allclose(post, xs, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(logz, lz, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(beta, bs, rtol=1e-9, atol=1e-13)
+    plain = recursion._loop_follow(a, b, follows, route, x0)
+    np.testing.assert_array_equal(plain[0], post)
+    np.testing.assert_array_equal(plain[1], logz)
+    np.testing.assert_array_equal(
+        recursion._back_follow(a, b, follows, route, np.full(k, 1.0 / k)), beta)
