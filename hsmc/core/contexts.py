@@ -38,7 +38,7 @@ from .em_kernels import (
     posterior_follow,
     posterior_step,
 )
-from .recursion import backward, forward
+from .recursion import backward, filter_chain, forward
 from .succession import follow_pair, jump_route, posterior_routed, succession, together
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors",
@@ -461,6 +461,9 @@ def load_kernels() -> None:
     states = np.arange(n + 1) % p
     nbrs = np.array([[(i + 1) % p, (i + 2) % p] for i in range(p)])
     for mix in (None, 0.1):
-        fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1, neighbours=nbrs,
-                   follow_mix=mix)
+        models, _, _ = fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1,
+                                  neighbours=nbrs, follow_mix=mix)
+        # the tracker's per-sample filter (flat, or with the models' succession routes)
+        filter_chain(models.trans, models.entry, models.weights, models.switch, states[:-1],
+                     states[1:], models.weights, True, models.routes(states[:-1], states[1:]))
     smooth(np.ones((4, 2)), np.full((4, 2), 0.1))

@@ -26,21 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import COMPILED, njit
 from .recursion import flat_rows
 
 __all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow", "posterior_step",
            "COMPILED"]
 
-
-try:
-    from numba import njit
-
-    COMPILED = True
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    COMPILED = False
-
-    def njit(*_args, **_kwargs):  # the kernels stay plain Python, and are never called
-        return lambda f: f
 
 # Module-level kernels (not closures): numba's on-disk cache finds a kernel that calls
 # other kernels only when they are globals; a closure recompiles in every process.
