@@ -96,24 +96,26 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         say("one re-clustering job, cold and warm")
         cfg = full.config
         nbrs = full.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
+        kw = {"motor": full.motor_coordinates()}  # the job's inputs, as the learner gives them
         prev = full.partition.models
         t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, None, None, nbrs)
+        recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, **kw)
         out["recluster_job_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs)
+        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, **kw)
         out["recluster_job_warm_s"] = time.perf_counter() - t0
         # the job of a world that has not changed: the contexts in effect re-fitted
         t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True)
+        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True,
+                  **kw)
         out["recluster_job_steady_s"] = time.perf_counter() - t0
         with ThreadPoolExecutor(JOB_THREADS) as pool:  # the same jobs, candidates threaded
             t0 = time.perf_counter()
-            recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, pmap=pool.map)
+            recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, pmap=pool.map, **kw)
             out["recluster_job_threads_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs,
-                      pmap=pool.map)
+                      pmap=pool.map, **kw)
             out["recluster_job_warm_threads_s"] = time.perf_counter() - t0
         out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;

@@ -65,7 +65,7 @@ def profile_job(steps: int = 40000) -> dict:
             pr = cProfile.Profile()
             pr.enable()
             part = job.recluster(states, lr.config.n_prototypes, lr.config, hint, models, nbrs,
-                                 steady=steady)
+                                 steady=steady, motor=lr.motor_coordinates())
             match_ids(lr.tables[0], lr.window.ordered()[1][1:], part.labels,
                       part.models.n_contexts)
             pr.disable()

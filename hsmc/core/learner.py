@@ -370,7 +370,7 @@ class Learner:
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
-        motor = self._motor_coordinates() if nbrs is not None else None
+        motor = self.motor_coordinates() if nbrs is not None else None
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)
@@ -408,9 +408,10 @@ class Learner:
         seeds = pick[self.protos.dest(np.asarray(states[len(states) - n:]))]
         return seeds if (seeds >= 0).any() else None
 
-    def _motor_coordinates(self) -> np.ndarray | None:
-        """The prototypes' motor coordinates (P, dm) in position mode (for the job's nearly
-        disjoint manifolds); None with commands, where states are sensor readings."""
+    def motor_coordinates(self) -> np.ndarray | None:
+        """The prototypes' motor coordinates (P, dm) in position mode, a job's input (for
+        its nearly disjoint manifolds); None with commands, where states are sensor
+        readings."""
         if self.config.motor == "command":
             return None
         return np.array(self.protos.centers[:, : self.protos.n_motor], dtype=float)
