@@ -370,7 +370,7 @@ class Learner:
         k_hint = self.partition.models.n_contexts if self.partition else None
         prev_models = self.partition.models if self.partition else None
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
-        motor = self.motor_coordinates() if nbrs is not None else None
+        motor = self.motor_coordinates() if nbrs is not None and self.config.near_cut else None
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)

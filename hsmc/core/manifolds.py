@@ -105,25 +105,25 @@ def near_parts(comp: np.ndarray, graph: sp.spmatrix, motor: np.ndarray, visits: 
 def _bisect(members, sym, motor, visits, min_visits, cut) -> list[np.ndarray]:
     if visits[members].sum() < 2 * min_visits or not 4 <= len(members) <= MAX_DENSE:
         return [members]
-    a = sym[members][:, members].toarray()
     best = None
-    for side in _sweep_cuts(a):
+    for phi, side in _sweep_cuts(sym[members][:, members].toarray()):
         s_a, s_b = members[side], members[~side]
-        if (min(visits[s_a].sum(), visits[s_b].sum()) >= min_visits
-                and _overlap(motor, visits, s_a, s_b) >= OVERLAP
-                and (best is None or _conductance(a, side) < best[0])):
-            best = (_conductance(a, side), side)
-    if best is None or best[0] > cut:
+        if (phi <= cut and (best is None or phi < best[0])
+                and min(visits[s_a].sum(), visits[s_b].sum()) >= min_visits
+                and _overlap(motor, visits, s_a, s_b) >= OVERLAP):
+            best = (phi, side)
+    if best is None:
         return [members]
     side = best[1]
     return (_bisect(members[side], sym, motor, visits, min_visits, cut)
             + _bisect(members[~side], sym, motor, visits, min_visits, cut))
 
 
-def _sweep_cuts(a: np.ndarray) -> list[np.ndarray]:
+def _sweep_cuts(a: np.ndarray) -> list[tuple[float, np.ndarray]]:
     """For each of the ``CUT_VECTORS`` slowest non-trivial eigenvectors of the
     normalized graph ``a`` (n, n), the prefix of its order with the lowest conductance
-    (a boolean side; states without local moves are on the larger side)."""
+    (local moves across over the smaller side's volume): (conductance, boolean side),
+    the side the smaller one; states without local moves are on the larger side."""
     deg = a.sum(1)
     live = np.flatnonzero(deg > 0)
     if len(live) < 4:
@@ -141,15 +141,8 @@ def _sweep_cuts(a: np.ndarray) -> list[np.ndarray]:
         side = np.zeros(len(a), dtype=bool)
         small = order[: i + 1] if vs[i] <= vol / 2 else order[i + 1:]
         side[live[small]] = True
-        sides.append(side)
+        sides.append((float(phi[i]), side))
     return sides
-
-
-def _conductance(a: np.ndarray, side: np.ndarray) -> float:
-    """Local moves across the cut over the smaller side's volume."""
-    across = a[np.ix_(side, ~side)].sum()
-    deg = a.sum(1)
-    return float(across / max(min(deg[side].sum(), deg[~side].sum()), 1e-12))
 
 
 def _overlap(motor: np.ndarray, visits: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> float:

@@ -190,7 +190,7 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
                  "largest_share": openworld.largest_share(top[h]),
                  "ari_last_phase": None, "ari_last_phase_top": None, "ari_last_phase_10k": None,
                  "detection_latency": None, "detection_latency_max": None, "id_recall": None}
-    if continuous or world_cfg is None or not world_cfg.phases:
+    if continuous or world_cfg is None or len(world_cfg.phases) < 2:  # one phase: no change
         return out
     starts = [int(v) for v in world_cfg.phase_starts()]
     a, b = starts[-1] + 3000, starts[-1] + 10000

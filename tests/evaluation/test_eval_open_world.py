@@ -27,6 +27,14 @@ def test_eval_takes_a_schedule_and_reports_latency_and_recall():
     assert run["ari_last_phase"] is not None
 
 
+def test_a_schedule_of_one_phase_is_a_stationary_world():
+    """One phase: no change to score (the last-phase metrics raised IndexError)."""
+    run = _eval("--scenario", "translate5", "--phases", "4000:0,1,2")
+    assert run["steps"] == 4000
+    assert run["ari_last_phase"] is None and run["id_recall"] is None
+    assert len(run["ari_curve"]) == 2
+
+
 def test_a_run_too_short_for_the_reference_models_reports_none():
     run = _eval("--scenario", "translate5", "--steps", "2000")
     assert run["filter_oracle_bits_per_step"] is None  # was 1.008 bits against 7.6
