@@ -86,9 +86,7 @@ def _into(follow, v, flat=False):
 
 def _normalized(y):
     """y / sum(y) and the sum, summed in order (the compiled ``settle``'s bits)."""
-    s = 0.0
-    for v in y:
-        s += v
+    s = _in_order(y)
     if not s > 0:
         raise _underflow()
     return y / s, s
