@@ -38,7 +38,8 @@ from .em_kernels import (
     posterior_follow,
     posterior_step,
 )
-from .recursion import backward, filter_chain, forward
+from .em_work import EMWork
+from .recursion import backward, filter_chain, forward, forward_mixes
 from .succession import follow_pair, jump_route, posterior_routed, succession, together
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors",
@@ -296,19 +297,20 @@ def _shared(pair_sum, rows, stay_resp, ix: EMIndex, back, prior: float) -> np.nd
 
 def loo_factors(prev, cur, stay_resp, occ_resp, n_states, *, switch, weights,
                 trans_prior, entry_prior, index: EMIndex | None = None, nb_prior: float = 2.0,
-                compiled: bool = True):
+                compiled: bool = True, work: EMWork | None = None):
     """Stay/switch factors of each transition under models estimated from all the
     OTHER transitions (leave-one-out). EM with these cannot memorize: a context gains a
     transition only if the rest of its data predicts it, which also makes the
     log-likelihood an honest score for choosing the number of contexts. ``compiled``:
     the one-pass kernel of :mod:`hsmc.core.em_kernels` (same bits); False runs the numpy
-    expression below, its reference."""
+    expression below, its reference. ``work``: the fit's arrays the kernel writes."""
     ix = index or EMIndex(prev, cur, n_states)
     cur = ix.cur
     glob = ix.glob
     if compiled and COMPILED and len(cur) > 0:  # the same sums in the same order
         return loo_step(ix, stay_resp, occ_resp, switch=switch, weights=weights,
-                        trans_prior=trans_prior, entry_prior=entry_prior, nb_prior=nb_prior)
+                        trans_prior=trans_prior, entry_prior=entry_prior, nb_prior=nb_prior,
+                        work=work)
     pair_sum = ix.by_pair @ stay_resp  # (pairs, k)
     rows = ix.by_prev @ stay_resp  # (P, k): within-context moves out of each state
     occ = ix.by_state @ occ_resp  # (P, k)
@@ -382,6 +384,7 @@ def fit_models(
     index: EMIndex | None = None,
     compiled: bool = True,
     follow_mix: float | None = None,
+    work: EMWork | None = None,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -393,7 +396,9 @@ def fit_models(
     succession matrix for the jumps (:class:`ContextModels` ``follow``; needs
     ``neighbours``, which tell a jump from a local move) from the contexts'
     co-occurrence (:func:`together`), mixed with the flat weights by this share; None:
-    the flat model.
+    the flat model. ``work``: the compiled iterations' arrays for ``k`` contexts
+    (:class:`hsmc.core.em_work.EMWork`, e.g. leased from a job's pool; the returned
+    posteriors are then its ``gamma``); None: new ones for this fit.
     """
     k = int(labels.max()) + 1
     resp = np.zeros((len(cur), k))
@@ -410,6 +415,8 @@ def fit_models(
     a0 = np.full(k, 1.0 / k)
     n = max(len(cur), 1)
     fast = compiled and COMPILED and len(cur) > 0
+    if fast and work is None:  # every iteration writes the same arrays
+        work = EMWork(index, k)
     follow = route = None
     if follow_mix is not None and neighbours is not None and len(cur) > 0:
         route = (index.route if index.route is not None
@@ -419,20 +426,24 @@ def fit_models(
         stay, sw = loo_factors(
             prev, cur, stay_resp, occ, n_states, switch=switch,
             weights=weights if follow is None else None,
-            index=index, compiled=compiled, **priors,
+            index=index, compiled=compiled, work=work, **priors,
         )
         if follow is not None:  # the same steps, with the succession matrix
-            step = posterior_follow if fast else posterior_routed
             routes = (follow_pair(weights, follow), route)
-            alpha, logz = forward(stay, sw, a0, routes)
-            gamma, _, stay_resp, ll, total, per_context = step(
-                alpha, logz, backward(stay, sw, routes), a0, stay, sw, routes)
+            if fast:  # the posterior step reads the forward pass's switch mixes
+                alpha, logz, mix = forward_mixes(stay, sw, a0, routes, work.mix)
+                gamma, _, stay_resp, ll, total, per_context = posterior_follow(
+                    alpha, logz, backward(stay, sw, routes), a0, stay, sw, routes, mix, work)
+            else:
+                alpha, logz = forward(stay, sw, a0, routes)
+                gamma, _, stay_resp, ll, total, per_context = posterior_routed(
+                    alpha, logz, backward(stay, sw, routes), a0, stay, sw, routes)
             switched_sum, weights = total, per_context + 1.0
             follow = succession(together(gamma), weights, follow_mix)
         elif fast:  # smooth() and the updates below in two compiled calls, same bits
             alpha, logz = forward(stay, sw, a0)
             gamma, _, stay_resp, ll, total, per_context = posterior_step(
-                alpha, logz, backward(stay, sw), a0, stay, sw)
+                alpha, logz, backward(stay, sw), a0, stay, sw, work)
             switched_sum, weights = total, per_context + 1.0
         else:
             gamma, share, ll = smooth(stay, sw, compiled=compiled)

@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .em_work import EMWork, empty_rows
 from .jit import COMPILED, njit
 from .recursion import flat_rows
 
-__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow", "posterior_step",
-           "COMPILED"]
+__all__ = ["axis1_sums", "estimate_step", "loo_step", "neighbour_arrays", "posterior_follow",
+           "posterior_step", "COMPILED"]
 
 
 # Module-level kernels (not closures): numba's on-disk cache finds a kernel that calls
@@ -39,8 +40,10 @@ __all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow", 
 
 @njit(cache=True, nogil=True)
 def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-           entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot,
+           entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot,
            tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
+    # ``leave[i, c]``: 1 - entry_i (clipped), ``pooled_den[i, c]``: the pooled row's
+    # denominator; per row, not per transition (one division less per element)
     n, k = stay_resp.shape
     has_nb = pooled.shape[0] > 0
     for t in range(n):
@@ -52,14 +55,9 @@ def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, g
             n_i = rows[i, c] - s
             entry_j = ((occ[j, c] - o) + entry_prior * glob[j]) / (
                 (occ_tot[c] - o) + entry_prior)
-            if commands > 1:
-                back = entry_j
-            else:
-                entry_i = (occ[i, c] + entry_prior * glob[i]) / (occ_tot[c] + entry_prior)
-                d = 1.0 - entry_i
-                back = entry_j / (d if d >= 1e-12 or d != d else 1e-12)
+            back = entry_j if commands > 1 else entry_j / leave[i, c]
             if has_nb:
-                back = (pooled[i, j, c] + nb_prior * back) / (pooled_rows[i, c] + nb_prior)
+                back = (pooled[i, j, c] + nb_prior * back) / pooled_den[i, c]
             if commands > 1:
                 g_ij = pair_tot[q] - tot[t]
                 g_i = rows_tot[i] - tot[t]
@@ -71,6 +69,19 @@ def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, g
             trans = (n_ij + trans_prior * back) / (n_i + trans_prior)
             out_stay[t, c] = keep * trans
             out_sw[t, c] = sw_w[c] * entry_j
+
+
+@njit(cache=True, nogil=True)
+def _k_leave(occ, occ_tot, glob, entry_prior):  # pragma: no cover - compiled
+    # 1 - entry_i of every state and context, kept away from 0 (np.maximum(., 1e-12))
+    p, k = occ.shape
+    out = np.empty((p, k))
+    for i in range(p):
+        for c in range(k):
+            entry_i = (occ[i, c] + entry_prior * glob[i]) / (occ_tot[c] + entry_prior)
+            d = 1.0 - entry_i
+            out[i, c] = d if d >= 1e-12 or d != d else 1e-12
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -211,15 +222,16 @@ def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
-                  t_ptr, t_row, t_val):  # pragma: no cover - compiled
-    # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours
+                  t_ptr, t_row, t_val, out):  # pragma: no cover - compiled
+    # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours, written
+    # into ``out`` (n_rows, P, k)
     k, p = pair_sum.shape[1], n_states
     if commands == 1:
         # A @ counts touching only the observed pairs: pair q, a cell (m, j), adds to
         # row i for every i that has m as a neighbour (``t_*``: A's columns). Pairs
         # come in increasing m, so each (i, j) cell adds its terms in A's row order,
         # and a skipped zero term would have added +0.0: csr_apply's bits
-        out = np.zeros((n_rows, p, k))
+        out[:] = 0.0
         for q in range(len(pair_cell)):
             m, j = pair_cell[q] // p, pair_cell[q] % p
             for e in range(t_ptr[m], t_ptr[m + 1]):
@@ -234,19 +246,21 @@ def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, 
     flat = counts.reshape(p, commands, p * k)
     per_state = _k_outer_sums(flat)  # (P, P k)
     near = per_state + _k_csr_apply(ptr, idx, val, per_state)
-    out3 = np.empty((p, commands, p * k))
+    out3 = out.reshape(p, commands, p * k)
     for s in range(p):
         for u in range(commands):
             for col in range(p * k):
                 out3[s, u, col] = near[s, col] - flat[s, u, col]
-    return out3.reshape(n_rows, p, k)
+    return out
 
 
 @njit(cache=True, nogil=True)
 def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
              has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
-             entry_prior, trans_prior, nb_prior):  # pragma: no cover - compiled
-    # contexts.loo_factors (compiled): the sums, the pooled counts and the factors
+             entry_prior, trans_prior, nb_prior, out_stay, out_sw,
+             pooled):  # pragma: no cover - compiled
+    # contexts.loo_factors (compiled): the sums, the pooled counts (into ``pooled``) and
+    # the factors (into ``out_stay``, ``out_sw``)
     n, k = stay_resp.shape
     p = len(glob)
     pair_sum, rows, occ = np.zeros((n_pairs, k)), np.zeros((n_rows, k)), np.zeros((p, k))
@@ -254,41 +268,46 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
     _k_scatter(prev, stay_resp, rows)
     _k_scatter(cur, occ_resp, occ)
     if has_nb:
-        pooled = _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val,
-                               t_ptr, t_row, t_val)
-        pooled_rows = _k_outer_sums(pooled)
+        _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
+                         t_row, t_val, pooled)
+        pooled_den = _k_outer_sums(pooled) + nb_prior  # (the same adds, once per row)
     else:
-        pooled, pooled_rows = np.zeros((0, 0, 0)), np.zeros((0, 0))
+        pooled_den = np.zeros((0, 0))
     if commands > 1:
         tot, pair_tot, rows_tot = _k_row_sums(stay_resp), _k_row_sums(pair_sum), _k_row_sums(rows)
     else:
         tot = pair_tot = rows_tot = np.zeros(0)
-    out_stay, out_sw = np.empty((n, k)), np.empty((n, k))
     occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
+    leave = _k_leave(occ, occ_tot, glob, entry_prior) if commands == 1 else np.zeros((0, 0))
     _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-        entry_prior, commands, pooled, pooled_rows, nb_prior, pair_tot, rows_tot, tot,
+        entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot, tot,
         trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
     return out_stay, out_sw
 
 
 @njit(cache=True, nogil=True)
-def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route):  # pragma: no cover
+def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route, mix, gamma, share,
+                 stay_resp, switched):  # pragma: no cover - compiled
     # contexts.smooth's tail and fit_models' update of the responsibilities, one pass.
     # With succession matrices (``follows`` not empty) a switch into c at t comes from
     # c' in proportion to alpha[t-1, c'] F_t[c', c], F_t = follows[route[t]] (with equal
     # rows, ``flat``: sum(alpha[t-1]) F_t[0, c]); without, from anywhere (m = 1: sw * 1.0
-    # is sw's own bits)
+    # is sw's own bits). ``mix`` (n, k): those products as the forward pass computed them
+    # (the same sums in the same order, :func:`hsmc.core.recursion.forward_mixes`).
+    # Writes ``gamma``, ``share``, ``stay_resp`` and ``switched`` (n, k)
     n, k = alpha.shape
     routed = follows.shape[0] > 0
-    gamma, share = np.empty((n, k)), np.empty((n, k))
-    stay_resp, switched = np.empty((n, k)), np.empty((n, k))
+    mixed = mix.shape[0] > 0
     per_context, m = np.zeros(k), np.ones(k)
     for t in range(n):
         for c in range(k):
             gamma[t, c] = alpha[t, c] * beta[t, c]
         gsum = _k_row_sum(gamma, t, k)
         before = a0 if t == 0 else alpha[t - 1]
-        if routed:
+        if mixed:
+            for c in range(k):
+                m[c] = mix[t, c]
+        elif routed:
             f = follows[route[t]]
             if flat[route[t]]:
                 total_before = 0.0
@@ -355,7 +374,7 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
                     back[i, j, c] = back[i, j, c] / norm[i, c]
     if has_nb:
         pooled = _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val,
-                               t_ptr, t_row, t_val)
+                                  t_ptr, t_row, t_val, np.empty((n_rows, p, k)))
         pooled_rows = _k_outer_sums(pooled)
         for i in range(n_rows):
             for j in range(p):
@@ -385,14 +404,17 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
 
 def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
              weights: np.ndarray | None, trans_prior: float, entry_prior: float,
-             nb_prior: float) -> tuple[np.ndarray, np.ndarray]:
+             nb_prior: float, work: EMWork | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`hsmc.core.contexts.loo_factors` in one compiled call (callers check
     ``COMPILED``): the soft counts, their neighbours' pooled rows and the factors, with
     every sum in numpy's order, so the same bits. ``ix``: the transitions'
     :class:`hsmc.core.contexts.EMIndex`. ``weights`` None: the switch factor without
-    them (a succession matrix says where a switch lands)."""
+    them (a succession matrix says where a switch lands). ``work``: the fit's arrays,
+    written (``stay``, ``sw``, ``pooled``) instead of new ones."""
     c = np.ascontiguousarray
-    k = stay_resp.shape[1]
+    n, k = stay_resp.shape
+    out = ((empty_rows(n, k), empty_rows(n, k), EMWork.pooled_for(ix, k)) if work is None
+           else (work.stay, work.sw, work.pooled))
     if weights is None:
         sw_w = np.full(k, float(switch))
     else:
@@ -402,7 +424,7 @@ def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
                        ix.glob, int(ix.commands), c(stay_resp, dtype=float),
                        c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
                        *ix.nb_arrays, float(switch), c(sw_w),
-                       float(entry_prior), float(trans_prior), float(nb_prior))
+                       float(entry_prior), float(trans_prior), float(nb_prior), *out)
 
 
 def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prior: float,
@@ -415,6 +437,13 @@ def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prio
                             c(stay_resp, dtype=float), c(occ_resp, dtype=float),
                             ix.nb is not None, ix.pair_cell, *ix.nb_arrays,
                             float(entry_prior), float(trans_prior), float(nb_prior))
+
+
+def axis1_sums(x: np.ndarray) -> np.ndarray:
+    """``x.sum(axis=1)`` of an (a, b, c) array in one compiled pass, numpy's bits (numpy's
+    own loop over a short last axis costs a call per row: the co-occurrence blocks of
+    :func:`hsmc.core.succession.together`, every EM iteration)."""
+    return _k_outer_sums(np.ascontiguousarray(x, dtype=float))
 
 
 def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
@@ -433,24 +462,39 @@ def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
 
 
 def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
-                   stay: np.ndarray, sw: np.ndarray):
+                   stay: np.ndarray, sw: np.ndarray, work: EMWork | None = None):
     """After the forward and backward passes, in one compiled call: the posteriors, each
     transition's within-context share of them, the within-context responsibilities, the
     total log-likelihood, and the switched mass in all and per context (the numpy steps
-    of ``smooth`` and ``fit_models``, same bits)."""
+    of ``smooth`` and ``fit_models``, same bits). ``work``: the fit's arrays, written
+    instead of new ones (they must not be inputs)."""
     c = np.ascontiguousarray
     k = alpha.shape[1]
     return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
-                        np.zeros((0, k, k)), np.zeros(0, np.bool_), np.zeros(0, np.int64))
+                        np.zeros((0, k, k)), np.zeros(0, np.bool_), np.zeros(0, np.int64),
+                        np.zeros((0, k)), *_posterior_arrays(alpha.shape, work))
+
+
+def _posterior_arrays(shape: tuple[int, int], work: EMWork | None) -> tuple[np.ndarray, ...]:
+    """Where the posterior step writes gamma, share, stay_resp and switched: the fit's
+    workspace, or new arrays."""
+    if work is None:
+        return tuple(empty_rows(*shape) for _ in range(4))
+    return work.gamma, work.share, work.stay_resp, work.switched
 
 
 def posterior_follow(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,
-                     stay: np.ndarray, sw: np.ndarray, routes):
+                     stay: np.ndarray, sw: np.ndarray, routes, mix: np.ndarray | None = None,
+                     work: EMWork | None = None):
     """:func:`posterior_step` for the model with succession matrices ``routes = (follows
     (R, k, k), route (T,))`` (:func:`hsmc.core.contexts.posterior_routed` is the numpy
-    reference, same bits)."""
+    reference, same bits). ``mix``: the forward pass's switch mixes of these routes
+    (:func:`hsmc.core.recursion.forward_mixes`), read instead of computed again.
+    ``work``: the fit's arrays, written instead of new ones (they must not be inputs)."""
     c = np.ascontiguousarray
     follows, route = routes
     follows = c(follows, dtype=float)
+    mix = np.zeros((0, alpha.shape[1])) if mix is None else c(mix, dtype=float)
     return _k_posterior(c(alpha), c(logz), c(beta), c(a0, dtype=float), c(stay), c(sw),
-                        follows, flat_rows(follows), c(route, dtype=np.int64))
+                        follows, flat_rows(follows), c(route, dtype=np.int64), mix,
+                        *_posterior_arrays(alpha.shape, work))

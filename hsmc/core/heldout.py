@@ -15,6 +15,7 @@ import numpy as np
 
 from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, fit_models
+from .em_work import EMWork, WorkPool
 from .recursion import filter_chain
 from .succession import jump_route
 
@@ -30,11 +31,13 @@ def dense(labels: np.ndarray) -> np.ndarray:
 
 
 def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int | None = None,
-               nbrs: np.ndarray | None = None, index: EMIndex | None = None):
-    """EM of the switching model seeded by ``labels``, with the learner's priors."""
+               nbrs: np.ndarray | None = None, index: EMIndex | None = None,
+               work: EMWork | None = None):
+    """EM of the switching model seeded by ``labels``, with the learner's priors
+    (``work``: the fit's arrays, see :func:`hsmc.core.contexts.fit_models`)."""
     return fit_models(prev, cur, labels, n_states, n_iter=n_iter or p.em_iter,
                       trans_prior=p.row_prior, entry_prior=p.entry_prior, neighbours=nbrs,
-                      commands=p.commands, index=index, follow_mix=p.follow_mix)
+                      commands=p.commands, index=index, follow_mix=p.follow_mix, work=work)
 
 
 def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -85,6 +88,7 @@ class Scorer:
                      else np.zeros(0, np.int64))  # the held-out transitions, in score order
         self._index: EMIndex | None = None
         self._memo: dict[bytes, np.ndarray] = {}
+        self._work = WorkPool()  # the fits' arrays, reused fit after fit
         self._route = (None if neighbours is None or p.follow_mix is None
                        else jump_route(self.prev, self.dest, neighbours, p.commands))
 
@@ -104,6 +108,8 @@ class Scorer:
         if index is None:
             index = self._index = EMIndex(prev[train], cur[train], self.n_states,
                                           self.neighbours, p.commands)
-        models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
-                                  n_iter=p.em_iter_search, nbrs=self.neighbours, index=index)
+        with self._work.lease(index, int(lab.max()) + 1) as work:  # (posteriors unused)
+            models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
+                                      n_iter=p.em_iter_search, nbrs=self.neighbours,
+                                      index=index, work=work)
         return _spans_loglik(models, prev, self.dest, self.spans, self._route)

@@ -29,7 +29,7 @@ import numpy as np
 
 from . import recursion_kernels as _kernels
 
-__all__ = ["forward", "backward", "filter_chain", "flat_rows", "COMPILED"]
+__all__ = ["forward", "forward_mixes", "backward", "filter_chain", "flat_rows", "COMPILED"]
 
 _LOOP_MAX = 48  # below this many steps the plain loop is faster
 
@@ -207,13 +207,31 @@ def forward(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray, routes=Non
         x0 = np.ascontiguousarray(alpha0, dtype=float)
         if _NB_LOOP_F is None:
             return _loop_follow(stay, switch, follows, route, x0)
-        out, logz, bad = _NB_LOOP_F(stay, switch, follows, flat, route, x0)
+        out, logz, bad = _NB_LOOP_F(stay, switch, follows, flat, route, x0,
+                                    np.zeros((0, stay.shape[1])))
         if bad >= 0:
             raise _underflow()
         return out, logz
     if _NB_LOOP is not None:  # no rows of d: all ones
         return _run(stay, switch, np.zeros((0, stay.shape[1])), alpha0)
     return _run(stay, switch, np.ones_like(stay), np.asarray(alpha0, dtype=float))
+
+
+def forward_mixes(stay: np.ndarray, switch: np.ndarray, alpha0: np.ndarray, routes,
+                  mix: np.ndarray | None = None):
+    """:func:`forward` with succession ``routes`` on the compiled path (callers check
+    ``COMPILED``), also returning the (T, k) mix ``x_{t-1} @ follows[route[t]]`` of each
+    step: the posterior step of an EM iteration takes it instead of computing it again
+    (:func:`hsmc.core.em_kernels.posterior_follow`, the same bits). ``mix``: a C-contiguous
+    (T, k) array to write them into (a fit's workspace), or None for a new one."""
+    stay = np.ascontiguousarray(stay, dtype=float)
+    follows, flat, route = _routes(routes)
+    mix = np.empty(stay.shape) if mix is None else mix
+    out, logz, bad = _NB_LOOP_F(stay, np.ascontiguousarray(switch, dtype=float), follows, flat,
+                                route, np.ascontiguousarray(alpha0, dtype=float), mix)
+    if bad >= 0:
+        raise _underflow()
+    return out, logz, mix
 
 
 def backward(stay: np.ndarray, switch: np.ndarray, routes=None) -> np.ndarray:

@@ -117,11 +117,17 @@ def into(follow, v, fv, flat):  # pragma: no cover - compiled
     fv[:] = acc
 
 @njit(cache=True, nogil=True)
-def loop_follow(a, c, follows, flat, route, x0):  # pragma: no cover - compiled
+def loop_follow(a, c, follows, flat, route, x0, mix):  # pragma: no cover - compiled
+    # ``mix`` (n, k): also keeps each step's x_{t-1} @ F_t, which the EM's posterior
+    # step needs again (:func:`hsmc.core.em_kernels.posterior_follow`); (0, k): not kept
     n, k = a.shape
     out, logz, x, y, xf = np.empty((n, k)), np.empty(n), x0.copy(), np.empty(k), np.empty(k)
+    keep = mix.shape[0] > 0
     for t in range(n):
         through(x, follows[route[t]], xf, flat[route[t]])
+        if keep:
+            for j in range(k):
+                mix[t, j] = xf[j]
         for j in range(k):
             y[j] = a[t, j] * x[j] + c[t, j] * xf[j]
         if not settle(y, x, out, logz, t):

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .em_kernels import COMPILED, axis1_sums
 from .recursion import flat_rows
 
 __all__ = ["FOLLOW_BLOCK", "JUMP", "STEP", "follow_pair", "jump_route", "posterior_routed",
@@ -76,14 +77,16 @@ def follow_pair(weights: np.ndarray, follow: np.ndarray) -> np.ndarray:
 FOLLOW_BLOCK = 2000  # transitions per block of the contexts' co-occurrence
 
 
-def together(resp: np.ndarray, block: int = FOLLOW_BLOCK) -> np.ndarray:
+def together(resp: np.ndarray, block: int = FOLLOW_BLOCK, compiled: bool = True) -> np.ndarray:
     """(k, k) co-occurrence of the contexts over consecutive blocks of ``block``
     transitions (the last one may be shorter): sum over blocks of mass(c') mass(c), from
     responsibilities (T, k). Each block's mass is summed in transition order (no BLAS),
-    so the bits do not depend on the machine."""
+    so the bits do not depend on the machine. ``compiled``: the blocks' masses in one
+    compiled pass (:func:`hsmc.core.em_kernels.axis1_sums`, the same bits)."""
     n, k = resp.shape
     full = n // block
-    mass = resp[: full * block].reshape(full, block, k).sum(1)
+    blocks = resp[: full * block].reshape(full, block, k)
+    mass = axis1_sums(blocks) if compiled and COMPILED else blocks.sum(1)
     if n > full * block or full == 0:
         mass = np.vstack([mass, resp[full * block:].sum(0)[None]])
     return (mass[:, :, None] * mass[:, None, :]).sum(0)

@@ -139,3 +139,16 @@ def test_a_matrix_without_neighbours_is_refused():
         estimate_models(states[:-1], states[1:], resp, resp, BLOCK * K, switch=0.01,
                         weights=np.ones(K), trans_prior=1.0, entry_prior=1.0,
                         follow=np.full((K, K), 1.0 / K))
+
+
+@pytest.mark.parametrize("n", [0, 7, 2000, 4999])
+@pytest.mark.parametrize("k", [1, 3, 9])
+def test_compiled_co_occurrence_equals_numpy(n, k):
+    """The blocks' masses summed in one compiled pass give numpy's bits (k = 1: numpy sums
+    the contiguous block pairwise), whole blocks and a short last one alike."""
+    from hsmc.core.succession import together
+
+    resp = np.random.default_rng(n + k).dirichlet(np.ones(k), n).reshape(n, k)
+    for block in (7, 2000):
+        fast, slow = together(resp, block, compiled=True), together(resp, block, compiled=False)
+        assert fast.tobytes() == slow.tobytes()
