@@ -221,23 +221,38 @@ def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _k_first_pairs(pair_cell, p, n_rows):  # pragma: no cover - compiled
+    # the pairs (sorted by cell, so by row) of row m are first[m]:first[m + 1]
+    first = np.empty(n_rows + 1, np.int64)
+    q = 0
+    for m in range(n_rows + 1):
+        while q < len(pair_cell) and pair_cell[q] // p < m:
+            q += 1
+        first[m] = q
+    return first
+
+
+@njit(cache=True, nogil=True)
 def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
                   t_ptr, t_row, t_val, out):  # pragma: no cover - compiled
     # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours, written
     # into ``out`` (n_rows, P, k)
     k, p = pair_sum.shape[1], n_states
     if commands == 1:
-        # A @ counts touching only the observed pairs: pair q, a cell (m, j), adds to
-        # row i for every i that has m as a neighbour (``t_*``: A's columns). Pairs
-        # come in increasing m, so each (i, j) cell adds its terms in A's row order,
-        # and a skipped zero term would have added +0.0: csr_apply's bits
-        out[:] = 0.0
-        for q in range(len(pair_cell)):
-            m, j = pair_cell[q] // p, pair_cell[q] % p
-            for e in range(t_ptr[m], t_ptr[m + 1]):
-                i, a = t_row[e], t_val[e]
-                for c in range(k):
-                    out[i, j, c] += a * pair_sum[q, c]
+        # A @ counts touching only the observed pairs, one row i at a time (its slab
+        # of ``out`` stays in cache): for each neighbour m of i in A's row order, the
+        # observed pairs (m, j) add to cell (i, j). Each cell adds its terms in A's row
+        # order, and a skipped zero term would have added +0.0: csr_apply's bits
+        first = _k_first_pairs(pair_cell, p, n_rows)
+        col = pair_cell % p
+        for i in range(n_rows):
+            out[i] = 0.0
+            for e in range(ptr[i], ptr[i + 1]):
+                m, a = idx[e], val[e]
+                for q in range(first[m], first[m + 1]):
+                    j = col[q]
+                    for c in range(k):
+                        out[i, j, c] += a * pair_sum[q, c]
         return out
     counts = np.zeros((n_rows * p, k))
     for q in range(len(pair_cell)):
