@@ -174,6 +174,7 @@ def estimate_models(
     index: EMIndex | None = None,
     compiled: bool = True,
     follow: np.ndarray | None = None,
+    work: EMWork | None = None,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
@@ -184,6 +185,8 @@ def estimate_models(
     ``index``: these transitions' :class:`EMIndex` (built with the same neighbours and
     commands); with it the compiled M-step runs (same bits). ``follow``: the succession
     matrix the models keep; it needs ``neighbours``, which tell a jump from a local move.
+    ``work``: the fit's arrays (:class:`hsmc.core.em_work.EMWork`), the compiled step's
+    scratch.
     """
     if follow is not None and neighbours is None:
         raise ValueError("estimate_models: a succession matrix (follow) needs neighbours, "
@@ -191,7 +194,7 @@ def estimate_models(
     w = np.asarray(weights, dtype=float)
     if index is not None and compiled and COMPILED and len(cur) > 0:
         trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
-                                     entry_prior=entry_prior, nb_prior=nb_prior)
+                                     entry_prior=entry_prior, nb_prior=nb_prior, work=work)
         return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
                              switch=float(switch), commands=int(commands), follow=follow,
                              near=None if follow is None else neighbours)
@@ -459,7 +462,7 @@ def fit_models(
     models = estimate_models(
         prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
         neighbours=neighbours, commands=commands, index=index, compiled=compiled,
-        follow=follow, **priors
+        follow=follow, work=work, **priors
     )
     return models, occ, ll
 

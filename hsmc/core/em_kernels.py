@@ -354,18 +354,19 @@ def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route, mix, gam
 @njit(cache=True, nogil=True)
 def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
                   has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, entry_prior,
-                  trans_prior, nb_prior):  # pragma: no cover - compiled
-    # contexts.estimate_models (compiled): the same sums in numpy's order
+                  trans_prior, nb_prior, counts3, back, pooled):  # pragma: no cover
+    # contexts.estimate_models (compiled): the same sums in numpy's order. ``counts3``,
+    # ``back``, ``pooled`` (n_rows, P, k): its scratch arrays (a fit's workspace)
     n, k = stay_resp.shape
     p = len(glob)
     pair_sum, occ = np.zeros((n_pairs, k)), np.zeros((p, k))
     _k_scatter(pair, stay_resp, pair_sum)
     _k_scatter(cur, occ_resp, occ)
-    counts = np.zeros((n_rows * p, k))
+    counts3[:] = 0.0
+    counts = counts3.reshape(n_rows * p, k)
     for q in range(n_pairs):
         for c in range(k):
             counts[pair_cell[q], c] = pair_sum[q, c]
-    counts3 = counts.reshape(n_rows, p, k)
     occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
     entry = np.empty((p, k))
     for j in range(p):
@@ -373,11 +374,9 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
             entry[j, c] = (occ[j, c] + entry_prior * glob[j]) / (occ_tot[c] + entry_prior)
     rows = _k_outer_sums(counts3)
     if commands > 1:
-        back = np.empty((n_rows, p, k))
         for i in range(n_rows):
             back[i] = entry
-    else:  # entry without the row's own state, renormalized
-        back = np.empty((p, p, k))
+    else:  # entry without the row's own state, renormalized (n_rows = P)
         for i in range(p):
             back[i] = entry
             for c in range(k):
@@ -388,8 +387,8 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
                 for c in range(k):
                     back[i, j, c] = back[i, j, c] / norm[i, c]
     if has_nb:
-        pooled = _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val,
-                                  t_ptr, t_row, t_val, np.empty((n_rows, p, k)))
+        _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
+                         t_row, t_val, pooled)
         pooled_rows = _k_outer_sums(pooled)
         for i in range(n_rows):
             for j in range(p):
@@ -443,15 +442,22 @@ def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
 
 
 def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prior: float,
-                  entry_prior: float, nb_prior: float) -> tuple[np.ndarray, np.ndarray]:
+                  entry_prior: float, nb_prior: float,
+                  work: EMWork | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The M-step of :func:`hsmc.core.contexts.estimate_models` in one compiled call:
-    ``trans`` (R, P, k) and ``entry`` (P, k), the same bits."""
+    ``trans`` (R, P, k) and ``entry`` (P, k), the same bits. ``work``: the fit's arrays,
+    its scratch (``counts``, ``back``, ``pooled``) instead of new ones."""
     c = np.ascontiguousarray
+    k = stay_resp.shape[1]
+    shape = (ix.n_states * ix.commands, ix.n_states, k)
+    scratch = ((np.empty(shape), np.empty(shape), EMWork.pooled_for(ix, k)) if work is None
+               else (work.counts, work.back, work.pooled))
     return _k_estimate_step(ix.pair, ix.prev, ix.cur, ix.n_pairs,
                             ix.n_states * ix.commands, ix.glob, int(ix.commands),
                             c(stay_resp, dtype=float), c(occ_resp, dtype=float),
                             ix.nb is not None, ix.pair_cell, *ix.nb_arrays,
-                            float(entry_prior), float(trans_prior), float(nb_prior))
+                            float(entry_prior), float(trans_prior), float(nb_prior),
+                            *scratch)
 
 
 def axis1_sums(x: np.ndarray) -> np.ndarray:

@@ -3,12 +3,13 @@
 An iteration of :func:`hsmc.core.contexts.fit_models` writes about ten (T, k) arrays
 (the leave-one-out factors, the switch mixes, the posteriors and responsibilities) and
 one (R, P, k) array of pooled counts, each of them a megabyte on a 30 000-transition
-window. Allocated afresh every iteration, the allocator hands most of them back to the
-system when they are freed and the next touch of that memory is a page fault: measured,
-about 25 000 minor faults in one warm re-clustering job. A fit writes into one
-:class:`EMWork` instead, and the held-out scores of a job (a dozen fits on the same
-transitions) lease theirs from one :class:`WorkPool`, so the memory is faulted in once
-per job. No values change: the kernels write every element they wrote into new arrays.
+window, and its closing M-step two more (R, P, k) arrays of scratch. Allocated afresh
+every iteration, the allocator hands most of them back to the system when they are
+freed and the next touch of that memory is a page fault: measured, about 25 000 minor
+faults in one warm re-clustering job. A fit writes into one :class:`EMWork` instead, and
+the held-out scores of a job (a dozen fits on the same transitions) lease theirs from
+one :class:`WorkPool`, so the memory is faulted in once per job. No values change: the
+kernels write every element they wrote into new arrays.
 
 Safe to reuse because each iteration consumes the previous one's outputs (the
 responsibilities) before it writes the next ones, and a workspace serves one fit at a
@@ -29,7 +30,8 @@ if TYPE_CHECKING:  # (contexts imports this module)
 
 __all__ = ["EMWork", "WorkPool", "empty_rows"]
 
-ROWS = ("stay", "sw", "mix", "gamma", "share", "stay_resp", "switched")
+ROWS = ("stay", "sw", "mix", "gamma", "share", "stay_resp", "switched")  # (T, k)
+CELLS = ("pooled", "counts", "back")  # (R, P, k)
 MIN_CONTEXTS = 16  # contexts a pool's new store holds (its pages untouched until used)
 
 
@@ -38,10 +40,12 @@ def empty_rows(n: int, k: int) -> np.ndarray:
     return np.empty((n, k))
 
 
-def _pooled_shape(index: EMIndex, k: int) -> tuple[int, int, int]:
-    if index.nb is None:
-        return (0, 0, 0)
+def _cells(index: EMIndex, k: int) -> tuple[int, int, int]:
     return (index.n_states * index.commands, index.n_states, k)
+
+
+def _pooled_shape(index: EMIndex, k: int) -> tuple[int, int, int]:
+    return (0, 0, 0) if index.nb is None else _cells(index, k)
 
 
 class EMWork:
@@ -49,22 +53,25 @@ class EMWork:
     :class:`hsmc.core.contexts.EMIndex`'s transitions with ``k`` contexts: ``stay``,
     ``sw`` (the leave-one-out factors), ``pooled`` (the neighbours' pooled counts,
     (R, P, k), or empty without neighbours), ``mix`` (the forward pass's switch mixes)
-    and ``gamma``, ``share``, ``stay_resp``, ``switched`` (the posterior step's): views
+    and ``gamma``, ``share``, ``stay_resp``, ``switched`` (the posterior step's), and
+    ``counts``, ``back`` (R, P, k) (the closing M-step's scratch, with ``pooled``): views
     of ``store`` (flat buffers, one per array), a previous fit's when it is large enough,
     else new ones for at least ``capacity`` contexts."""
 
     def __init__(self, index: EMIndex, k: int, store: list[np.ndarray] | None = None,
                  capacity: int = 0) -> None:
-        n = len(index.cur)
-        shape = _pooled_shape(index, k)
-        size, p_size = n * k, shape[0] * shape[1] * shape[2]
-        if store is None or store[0].size < size or store[-1].size < p_size:
+        n, cells = len(index.cur), _cells(index, k)
+        size, c_size = n * k, cells[0] * cells[1] * k
+        if store is None or store[0].size < size or store[-1].size < c_size:
             cap = max(k, capacity)  # contexts a new store holds
-            store = [np.empty(n * cap) for _ in ROWS] + [np.empty(p_size // k * cap)]
+            store = ([np.empty(n * cap) for _ in ROWS]
+                     + [np.empty(c_size // k * cap) for _ in CELLS])
         self.store = store
-        for name, buf in zip(ROWS, store, strict=False):
-            setattr(self, name, buf[:size].reshape(n, k))
-        self.pooled = store[-1][:p_size].reshape(shape)
+        for name, buf in zip(ROWS + CELLS, store, strict=True):
+            setattr(self, name, (buf[:size] if name in ROWS else buf[:c_size]).reshape(
+                (n, k) if name in ROWS else cells))
+        if index.nb is None:
+            self.pooled = np.zeros((0, 0, 0))
 
     @staticmethod
     def pooled_for(index: EMIndex, k: int) -> np.ndarray:
