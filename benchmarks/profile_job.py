@@ -30,8 +30,9 @@ STAGES = {  # stage -> (module file suffix, function names)
     "  of which clone merges": ("core/recluster.py", ("_merge_clones",)),
     "EM fits (all, incl. held-out)": ("core/contexts.py", ("fit_models",)),
     "  leave-one-out factors": ("core/contexts.py", ("loo_factors",)),
-    "  forward-backward": ("core/recursion.py", ("forward", "backward")),
-    "  posteriors and M-step": ("core/em_kernels.py", ("posterior_step", "estimate_step")),
+    "  forward-backward": ("core/recursion.py", ("forward", "backward", "forward_mixes")),
+    "  posteriors and M-step": ("core/em_kernels.py",
+                                ("posterior_step", "posterior_follow", "estimate_step")),
     "meta-state levels": ("core/hierarchy.py", ("meta_levels",)),
     "id matching (Hungarian)": ("core/tracker.py", ("match_ids",)),
 }
