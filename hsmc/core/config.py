@@ -181,10 +181,18 @@ class LearnerConfig:
                                   "samples take prototypes moved lately (regions trading "
                                   "them), back to the warm-up's once prototypes lie idle "
                                   "(0: the warm-up's, fixed)", Interval(Real, 0, 1))
-    reread_window: bool = _spec(False, "the window keeps its samples and re-reads them when "
-                                "prototypes move to novel regions (else a moved state's "
-                                "past goes to the prototype now covering its old place)",
-                                _Bool())
+    reread_window: bool | None = _spec(None, "the window keeps its samples and re-reads them "
+                                       "when prototypes move to novel regions (else a moved "
+                                       "state's past goes to the prototype now covering its "
+                                       "old place; null: on with motor='position', off with "
+                                       "commands)", None, _Bool())
+    moved_usage: str | None = _spec(None, "the usage a prototype moved to a novel region "
+                                    "starts with: 'median' (of the vocabulary: it competes "
+                                    "as an equal, except while prototypes lie idle) or 'one' "
+                                    "(least used of all, the first version's rule: the next "
+                                    "one moved, so regions trade it; null: 'median' with "
+                                    "motor='position', 'one' with commands)", None,
+                                    _OneOf("median", "one"))
     settle: int = _spec(0, "blocks a prototype moved to a novel region is not moved again, "
                         "spares taken longest-unvisited first (0: the least used, the "
                         "first version's rule)", Interval(Integral, 0, None))
@@ -238,6 +246,23 @@ class LearnerConfig:
         if self.trans_prior is not None:
             return float(self.trans_prior)
         return POSITION_ROW_PRIOR if self.motor == "position" else COMMAND_ROW_PRIOR
+
+    @property
+    def rereads(self) -> bool:
+        """``reread_window`` in effect. By default on for a position and off with commands:
+        there the command worlds moved both ways with it (arm ari_top per seed 0.870
+        0.639 0.837 0.883 0.657 -> 0.870 0.640 0.420 0.824 0.839), while the wall worlds
+        need it (README, "A vocabulary the new walls share")."""
+        return self.motor == "position" if self.reread_window is None else self.reread_window
+
+    @property
+    def moved_start(self) -> str:
+        """``moved_usage`` in effect: 'median' for a position, 'one' with commands (the
+        command worlds' figures moved both ways with it, e.g. pendulum seed 1 0.771 ->
+        0.320, rooms seed 1 0.974 -> 0.999)."""
+        if self.moved_usage is not None:
+            return self.moved_usage
+        return "median" if self.motor == "position" else "one"
 
     @property
     def commands(self) -> int:

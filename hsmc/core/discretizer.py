@@ -76,12 +76,13 @@ class Discretizer:
 
     def __init__(self, n_states: int, commands: int, *, seed: int, novelty: float,
                  scale_decay: float, clip: float = 0.0, settle: int = 0,
-                 follow: float = 0.0) -> None:
+                 follow: float = 0.0, moved_usage: str = "one") -> None:
         self.n_states = int(n_states)  # states a context predicts (columns of its model)
         self.commands = int(commands)  # 1: position mode
         self.n_motor = 0  # motor columns of a sample (known at the warm-up)
         self.sensor = Prototypes(n_states, seed=seed, novelty=novelty, scale_decay=scale_decay,
-                                 clip=clip, settle=settle, follow=follow)
+                                 clip=clip, settle=settle, follow=follow,
+                                 moved_usage=moved_usage)
         self.command = (Prototypes(commands, seed=seed, novelty=0.0, scale_decay=scale_decay,
                                    clip=clip) if commands > 1 else None)
 

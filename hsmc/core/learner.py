@@ -204,7 +204,7 @@ class Learner:
             seq = states[keep]
             self.n_duplicates += int((~keep).sum())
             self._append(seq, np.full((len(seq), self.n_levels), -1),
-                         data[keep] if self.config.reread_window else None)
+                         data[keep] if self.config.rereads else None)
             self.n_transitions += len(seq) - 1
             self.last_state = int(states[-1])
             self.marginal = self.counts.copy()
@@ -240,7 +240,7 @@ class Learner:
             bits[j:stop] = -lp - np.log2(1.0 - p_dup)
             vers[j:stop] = self.version
             ctxs.append(ctx)
-            self._append(c, ctx, x[seg] if cfg.reread_window else None)
+            self._append(c, ctx, x[seg] if cfg.rereads else None)
             self.n_transitions += len(seg)
             j = stop
         self.n_duplicates += int(n - len(mv))
@@ -524,23 +524,22 @@ class Learner:
         sigs = {int(cid): signature(occ[:, j], centers)
                 for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_RECALLED}
         back, before = [], self.signatures
+        looks = []  # (index, id) of the young contexts no remembered one was like enough
         for j, cid in enumerate(table.ids.tolist()):
             if cid not in sigs:
                 continue
             young = cid not in before or before[cid].mass < MIN_REMEMBERED
             if cid in new or young:  # the first looks at this context, while it is light
                 found = self.memory.take(sigs[cid], scale, width)
-                if found is not None:
-                    old, kept = found
-                    table.ids[j] = old
-                    seen = sigs.pop(cid)
-                    # seen again for a moment (a few hundred transitions), it keeps the
-                    # likeness it was remembered by until its new data outweighs it: else,
-                    # leaving again before it grows, it would be too light to remember
-                    sigs[old] = seen if seen.mass >= kept.mass else kept
-                    back.append(old)
-                    if cid not in new:  # a kept id gives way to the old one: say so
-                        retired.append(cid)
+                if found is None:
+                    looks.append((j, cid))
+                else:
+                    back.append(_give_back(table, j, cid, found, sigs, new, retired))
+        if looks:  # those that choose a remembered context by far, and it them
+            found = self.memory.take_mutual([sigs[c] for _, c in looks], scale, width)
+            for (j, cid), got in zip(looks, found, strict=True):
+                if got is not None:
+                    back.append(_give_back(table, j, cid, got, sigs, new, retired))
         for cid, sig in list(sigs.items()):  # a fading context keeps its best likeness
             prev = before.get(cid)
             if prev is not None and cid not in back and sig.mass < 0.8 * prev.mass and \
@@ -622,7 +621,7 @@ class Learner:
         return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
                            scale_decay=1.0 - cfg.block / cfg.window,
                            clip=CLIP if cfg.robust_scale else 0.0, settle=cfg.settle,
-                           follow=cfg.novelty_follow)
+                           follow=cfg.novelty_follow, moved_usage=cfg.moved_start)
 
     def state_dict(self) -> dict[str, Any]:
         """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
@@ -791,6 +790,22 @@ class Learner:
     def load(cls, path, executor=None, job_map=None) -> Learner:
         """A learner from a snapshot file; ValueError naming the path if unreadable."""
         return persist.load(path, lambda state: cls.from_state(state, executor, job_map))
+
+
+def _give_back(table: IdTable, j: int, cid: int, found: tuple[int, Signature],
+               sigs: dict[int, Signature], new: list[int], retired: list[int]) -> int:
+    """Context ``j`` of the table (id ``cid``) is the remembered one ``found``: it takes
+    back the old id. Seen again for a moment (a few hundred transitions), it keeps the
+    likeness it was remembered by until its new data outweighs it: else, leaving again
+    before it grows, it would be too light to remember. A kept id that gives way to the
+    old one is retired (said so in the events). Returns the old id."""
+    old, kept = found
+    table.ids[j] = old
+    seen = sigs.pop(cid)
+    sigs[old] = seen if seen.mass >= kept.mass else kept
+    if cid not in new:
+        retired.append(cid)
+    return old
 
 
 FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it

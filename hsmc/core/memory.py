@@ -19,6 +19,8 @@ import numpy as np
 __all__ = ["Signature", "ContextMemory", "density", "signature", "similarity"]
 
 N_POINTS = 32  # prototypes kept per signature
+LOOSE = 0.4  # least likeness of a young context and a remembered one that choose each other
+MARGIN = 2.0  # ... times the likeness of any other pairing of either
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,37 @@ class ContextMemory:
         cid, kept = self.ids[best], self.sigs[best]
         del self.ids[best], self.sigs[best]
         return cid, kept
+
+    def take_mutual(self, sigs: list[Signature], scale: np.ndarray, width: float,
+                    low: float = LOOSE,
+                    margin: float = MARGIN) -> list[tuple[int, Signature] | None]:
+        """For contexts :meth:`take` found nothing for: the remembered id of each that it
+        and that id choose each other by far (likeness at least ``low``, and ``margin``
+        times that of every other pairing of either), removed from memory; None for the
+        others. A returning context's first few hundred transitions give a noisy
+        signature (translate5-return seed 4, the job 1 900 samples after the return:
+        0.49 to its own memory, 0.11 to the other, while the other returning wall took
+        its id at 0.66), and waiting for a look above ``threshold`` renames it one job
+        later; a new context far from everything remembered still gets a new id."""
+        out: list[tuple[int, Signature] | None] = [None] * len(sigs)
+        if not sigs or not self.ids:
+            return out
+        sims = np.array([[similarity(a, b, scale, width) for b in self.sigs] for a in sigs])
+        picked = []
+        for i, m in zip(*np.unravel_index(np.argsort(-sims, axis=None, kind="stable"),
+                                          sims.shape), strict=True):
+            s = sims[i, m]
+            if s < low:
+                break
+            rival = max(np.delete(sims[i], m).max(initial=0.0),
+                        np.delete(sims[:, m], i).max(initial=0.0))
+            if s >= margin * rival and all(i != a and m != b for a, b in picked):
+                picked.append((int(i), int(m)))
+        for i, m in picked:
+            out[i] = (self.ids[m], self.sigs[m])
+        for m in sorted((m for _, m in picked), reverse=True):
+            del self.ids[m], self.sigs[m]
+        return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
         m = len(self.ids)

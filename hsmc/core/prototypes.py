@@ -52,7 +52,7 @@ class Prototypes:
     def __init__(self, n: int, *, count_cap: float = 2000.0, seed: int = 0,
                  novelty: float = 6.0, decay: float = 0.99, max_new: int = 4,
                  scale_decay: float = 1.0, clip: float = CLIP,
-                 settle: int = 0, follow: float = 0.0) -> None:
+                 settle: int = 0, follow: float = 0.0, moved_usage: str = "one") -> None:
         self.n = int(n)
         self.count_cap = float(count_cap)
         self.seed = int(seed)
@@ -62,6 +62,7 @@ class Prototypes:
         self.scale_decay = float(scale_decay)  # per block, of the scale statistics
         self.usage = np.zeros(self.n)
         self.settle = int(settle)  # blocks a moved prototype is not moved again (0: off)
+        self.moved_usage = moved_usage  # "median" or "one": a moved prototype's usage
         self.unseen = np.zeros(self.n)  # blocks since each prototype last won a sample
         self.since = np.full(self.n, 1e9)  # blocks since it last moved (never: 1e9)
         self._churn = 0  # moves in this block of prototypes moved in the last CHURN_BLOCKS
@@ -198,6 +199,7 @@ class Prototypes:
         moved: list[int] = []
         old = self.centers.copy()
         far = dist.copy()
+        start = self._start_usage()
         for j in spare:
             i = int(np.argmax(np.where(novel, far, -1.0)))
             if not novel[i]:
@@ -205,7 +207,7 @@ class Prototypes:
             self._churn += int(self.since[j] < CHURN_BLOCKS)
             self.centers[j] = x[i]
             self.counts[j] = 1.0
-            self.usage[j] = 1.0
+            self.usage[j] = start
             self.unseen[j] = self.since[j] = 0.0
             moved.append(int(j))
             far = np.minimum(far, np.sqrt(((z - z[i]) ** 2).sum(1)))
@@ -218,6 +220,23 @@ class Prototypes:
         sz = (self.centers[stay] - self.mean) / self.scale
         near = stay[nearest(oz, sz)]
         return {int(j): int(r) for j, r in zip(moved, near, strict=True)}
+
+    def _start_usage(self) -> float:
+        """The usage a prototype moved to a novel region starts with. At one (the first
+        version's rule) it is the least used of all, so it is the next one moved whenever
+        its new region goes a block unvisited: the new regions trade a few prototypes
+        among themselves while the old ones keep their fine spacing (translate5-appear
+        seed 0, end of the run: walls 0-2 held 38-41 prototypes of their own each, walls 3
+        and 4 9 and 12, and 12 more shared by both; 11 % of the samples in shared states,
+        and most level-1 errors there). With ``moved_usage="median"`` it starts at the
+        vocabulary's median and competes as an equal (32 33 28 24 32, 0.4 % shared),
+        except while prototypes lie idle (a region the world left and may come back to):
+        then the first version's rule keeps those for as long as their decayed usage
+        stays above a newcomer's, instead of handing them out at once (translate5-return,
+        ARI of the returned walls from + 3 000: 0.922-0.996 handed out, 0.982-0.992
+        kept)."""
+        idle = int((self.unseen >= IDLE_BLOCKS).sum()) >= self.max_new
+        return float(np.median(self.usage)) if self.moved_usage == "median" and not idle else 1.0
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {

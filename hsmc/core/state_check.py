@@ -204,7 +204,7 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     _range("window.states", ws, 0, r)
     wl = _arr(state, "window.labels", "i", 1, (len(ws),))
     if "window.points" in state:  # the samples behind the states (absent in older ones)
-        if not cfg.reread_window:
+        if not cfg.rereads:
             _fail("window.points", "present, but the config's reread_window is off")
         _arr(state, "window.points", "f", 2, (len(ws), buf_dim))
     wt = state.get("window.total")

@@ -14,7 +14,9 @@ from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases
 # succession matrix the returned walls of RETURN, seeds 0-5, last 4 000 samples: 0.868
 # 0.856 0.521 0.560 0.948 0.921 against 0.777 0.965 0.625 0.557 0.940 0.939 flat)
 SMALL = dict(window=6000, recluster_every=3000, first_recluster=1000, n_prototypes=80,
-             follow_mix=None)
+             follow_mix=None, moved_usage="one", reread_window=False)
+# (the first version's vocabulary, where regions trade prototypes: with moved prototypes
+# at the median usage they stop trading without the spacing, tests/core/test_moved_usage.py)
 APPEAR = "6000:0,1,2;14000:0-4"
 RETURN = "6000:0,1;10000:2,3;8000:0,1"
 

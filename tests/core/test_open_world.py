@@ -179,7 +179,10 @@ SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window 
 # Nor the nearly disjoint manifolds (near_cut): they find walls 0, 1 apart sooner and the
 # run takes another path (the recall test's span: ARI 0.351, not 0.820; the ARI of the
 # last 9 000 samples 0.55 -> 0.90), on which the look at the memory is not taken either.
-FLAT = dict(SMALL, follow_mix=None, near_cut=0.0)
+# the first version's vocabulary too: with moved prototypes at the median usage and the
+# window re-read, walls 0 and 1 keep their states through phase 2 of this planted world
+# and the contexts in effect see the return at once, so the look is not needed there
+FLAT = dict(SMALL, follow_mix=None, near_cut=0.0, moved_usage="one", reread_window=False)
 
 
 @pytest.fixture(scope="module")
@@ -285,3 +288,29 @@ def test_resume_with_a_pending_memory_seeded_job(returning):
     np.testing.assert_array_equal(again.pending["seeds"], lr.pending["seeds"])
     rest = feed(again, returning, start=i)
     np.testing.assert_array_equal(np.vstack([e.contexts for e in first + rest]), ref)
+
+
+def test_a_young_context_and_a_remembered_one_that_choose_each_other_by_far():
+    from hsmc.core.memory import LOOSE, ContextMemory, signature, similarity
+
+    rng = np.random.default_rng(0)
+    x = np.linspace(-1, 1, 30)
+    centers = np.vstack([np.column_stack([x, np.full(30, y)]) for y in (1.0, 3.0, 5.0)])
+    z, scale, width = np.zeros(30), np.ones(2), 0.1
+    first, second = rng.random(30), rng.random(30)
+    a, b = signature(np.r_[first, z, z], centers), signature(np.r_[z, second, z], centers)
+    half = np.r_[first[:15], np.zeros(15)]
+    # a returning context's first look: half of it where it lived, half not yet
+    young = signature(np.r_[half, z, np.r_[np.zeros(15), 0.9 * rng.random(15)]], centers)
+    between = signature(np.r_[half, np.r_[np.zeros(15), second[15:]], z], centers)
+    far = signature(np.r_[z, z, rng.random(30)], centers)
+    s = similarity(young, a, scale, width)
+    assert LOOSE <= s < 0.6 and similarity(young, b, scale, width) < 0.05, s
+    mem = ContextMemory()
+    mem.store(7, a)
+    mem.store(9, b)
+    assert mem.take(young, scale, width) is None  # below the memory's threshold
+    assert mem.take_mutual([between, far], scale, width) == [None, None]  # no clear choice
+    assert mem.take_mutual([young, young], scale, width) == [None, None]  # one for two
+    got = mem.take_mutual([far, young], scale, width)
+    assert got[0] is None and got[1][0] == 7 and mem.ids == [9]

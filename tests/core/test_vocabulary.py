@@ -52,8 +52,8 @@ def test_a_prototype_moved_to_a_new_region_stays_there():
     # about 170 of 150), so prototypes keep moving; the question is whether they stay
     cfg = WorldConfig(phases=parse_phases("6000:0,1,2;14000:0-4"))
     c = WallWorld(cfg, seed=0).step(20000)
-    settled, when = moves_of(Learner(settle=30), c)
-    first, w0 = moves_of(Learner(), c)  # the default: the first version's rule
+    settled, when = moves_of(Learner(settle=30, moved_usage="one"), c)
+    first, w0 = moves_of(Learner(moved_usage="one"), c)  # the first version's rule
     assert settled[12000] - settled[6000] >= 20  # the new walls got states (measured 175)
     assert shortest_stay(when) >= 30 * 100  # each stays >= settle blocks
     # without settling a prototype just moved, least used of all, moved again as soon as
