@@ -13,12 +13,11 @@ kernels write every element they wrote into new arrays.
 
 Safe to reuse because each iteration consumes the previous one's outputs (the
 responsibilities) before it writes the next ones, and a workspace serves one fit at a
-time (fits may run in threads: each leases its own).
+time (fits may run in threads: each leases its own, by one atomic ``list.pop``).
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING
@@ -86,19 +85,21 @@ class WorkPool:
     a fit leases one and gives it back, and the next fit writes into the same memory."""
 
     def __init__(self) -> None:
-        self._free: list[list[np.ndarray]] = []
-        self._lock = threading.Lock()
+        self._free: list[list[np.ndarray]] = []  # list.pop and list.append are atomic
 
     @contextmanager
     def lease(self, index: EMIndex, k: int) -> Iterator[EMWork]:
         """A workspace for one fit with ``k`` contexts over ``index``'s transitions, this
         thread's alone until the block ends. What the fit returns that lives in it (the
         posteriors) is overwritten by a later fit: read it inside the block."""
-        with self._lock:
-            store = self._free.pop() if self._free else None
+        # one atomic call, so two threads never take the same store (no lock: the core
+        # imports no threading)
+        try:
+            store = self._free.pop()
+        except IndexError:
+            store = None
         work = EMWork(index, k, store, MIN_CONTEXTS)
         try:
             yield work
         finally:
-            with self._lock:
-                self._free.append(work.store)
+            self._free.append(work.store)
