@@ -8,7 +8,9 @@ or with ``follow`` the vocabulary's own spacing when regions trade prototypes) i
 region never seen before, and the least-used prototype (decayed win counts) moves there
 (with ``settle`` > 0 the longest unvisited instead, and one just moved stays for
 ``settle`` blocks), so a wall that appears later gets states of its own instead of
-borrowing its neighbours'. The feature scale is a decayed mean and spread of winsorized
+borrowing its neighbours'. With ``moved_usage="median"`` a moved prototype starts at the
+vocabulary's median usage, so it is not the next one moved
+(:meth:`Prototypes._start_usage`). The feature scale is a decayed mean and spread of winsorized
 samples (:mod:`hsmc.core.scaling`), so it follows recent data rather than all of
 history, and a spike or a rare flag costs a bounded number of spreads. Updates are applied only at
 fixed global sample indices (every ``block`` samples), so a sample's state never depends
