@@ -11,8 +11,8 @@ export PYTHONDONTWRITEBYTECODE := 1
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -e '.[test,worlds,baselines]'
-	@echo "compiling the learner's kernels once (about 10 s)"
-	$(PY) -c "from hsmc.core.contexts import load_kernels; load_kernels()"
+	@echo "compiling the learner's kernels once (about 30 s)"
+	$(PY) -c "from hsmc.core.warm import warm_kernels; warm_kernels()"
 	touch $(STAMP)
 
 demo: $(STAMP)
