@@ -9,12 +9,12 @@ region never seen before, and the least-used prototype (decayed win counts) move
 (with ``settle`` > 0 the longest unvisited instead, and one just moved stays for
 ``settle`` blocks), so a wall that appears later gets states of its own instead of
 borrowing its neighbours'. With ``moved_usage="median"`` a moved prototype starts at the
-vocabulary's median usage, so it is not the next one moved
-(:meth:`Prototypes._start_usage`). The feature scale is a decayed mean and spread of winsorized
-samples (:mod:`hsmc.core.scaling`), so it follows recent data rather than all of
-history, and a spike or a rare flag costs a bounded number of spreads. Updates are applied only at
-fixed global sample indices (every ``block`` samples), so a sample's state never depends
-on how the caller batched the stream.
+vocabulary's median usage, so it is not the next one moved (:meth:`Prototypes._start_usage`).
+The feature scale is a decayed mean and spread of winsorized samples
+(:mod:`hsmc.core.scaling`), so it follows recent data rather than all of history, and a
+spike or a rare flag costs a bounded number of spreads. Updates are applied only at fixed
+global sample indices (every ``block`` samples), so a sample's state never depends on how
+the caller batched the stream.
 """
 
 from __future__ import annotations
@@ -165,7 +165,7 @@ class Prototypes:
         back to the warm-up's."""
         if not self._churn and self.reach == self.typical:
             return  # the usual block: nothing to follow, nothing to go back to
-        if int((self.unseen >= IDLE_BLOCKS).sum()) >= self.max_new:
+        if self._idle():
             target = self.typical
         elif self._churn:  # (rare: the distances are taken only then)
             d = np.sqrt((((x - self.mean) / self.scale - before[states]) ** 2).sum(1))
@@ -237,8 +237,14 @@ class Prototypes:
         stays above a newcomer's, instead of handing them out at once (translate5-return,
         ARI of the returned walls from + 3 000: 0.922-0.996 handed out, 0.982-0.992
         kept)."""
-        idle = int((self.unseen >= IDLE_BLOCKS).sum()) >= self.max_new
-        return float(np.median(self.usage)) if self.moved_usage == "median" and not idle else 1.0
+        if self.moved_usage == "median" and not self._idle():
+            return float(np.median(self.usage))
+        return 1.0
+
+    def _idle(self) -> bool:
+        """Prototypes lie idle (``max_new`` have won nothing for ``IDLE_BLOCKS``): a region
+        the world left, whose prototypes a returning region may want back."""
+        return int((self.unseen >= IDLE_BLOCKS).sum()) >= self.max_new
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {

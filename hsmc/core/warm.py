@@ -20,7 +20,7 @@ def warm_kernels() -> None:
     compile on first use with the argument types the learner gives them, so a learner is
     run over a short planted stream (a heading walk and two readings of it). Measured in
     a fresh install: ``load_kernels`` alone left four kernels to compile in the first
-    stream, which then took 8.6 s for 6 000 samples instead of 1.3 s."""
+    stream, which then took 8.6 s for 6 000 samples, against 0.6 s after this."""
     load_kernels()
     rng = np.random.default_rng(0)
     heading = np.cumsum(rng.normal(0.0, 0.05, (WARM_SAMPLES, 1)), axis=0)
