@@ -28,9 +28,10 @@ import numpy as np
 
 from .em_work import EMWork, empty_rows
 from .jit import COMPILED, njit
+from .np_sums import outer_sums, pairwise_sum, row_sum, row_sums
 from .recursion import flat_rows
 
-__all__ = ["axis1_sums", "estimate_step", "loo_step", "neighbour_arrays", "posterior_follow",
+__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow",
            "posterior_step", "COMPILED"]
 
 
@@ -94,120 +95,6 @@ def _k_scatter(idx, vals, out):  # pragma: no cover - compiled
             out[i, c] += vals[t, c]
 
 
-# numpy's own summation orders, so sums taken here keep numpy's bits: a contiguous
-# run is summed pairwise (8 accumulators per block of up to 128, halves above that);
-# a reduction over an outer axis adds the rows in order
-
-
-@njit(cache=True, nogil=True)
-def _k_block(a, lo, n):  # pragma: no cover - compiled
-    # numpy's pairwise_sum for n <= 128: 8 accumulators, combined as a tree
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r = np.empty(8)
-    for j in range(8):
-        r[j] = a[lo + j]
-    i = 8
-    while i < n - (n % 8):
-        for j in range(8):
-            r[j] += a[lo + i + j]
-        i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@njit(cache=True, nogil=True)
-def _k_pairwise(a, lo, n):  # pragma: no cover - compiled
-    # numpy's pairwise_sum of a[lo:lo + n]: above 128 it halves (at a multiple of 8) and
-    # adds the halves' sums. Walked with explicit stacks (numba's cache cannot hold a
-    # recursive kernel): left half first, then the right, then left + right
-    if n <= 128:
-        return _k_block(a, lo, n)
-    span_lo, span_n = np.empty(128, np.int64), np.empty(128, np.int64)
-    phase, vals = np.empty(128, np.int64), np.empty(128)
-    top, nv = 1, 0
-    span_lo[0], span_n[0], phase[0] = lo, n, 0
-    while top > 0:
-        top -= 1
-        s_lo, s_n, ph = span_lo[top], span_n[top], phase[top]
-        if s_n <= 128:
-            vals[nv] = _k_block(a, s_lo, s_n)
-            nv += 1
-        elif ph == 1:
-            nv -= 1
-            vals[nv - 1] = vals[nv - 1] + vals[nv]
-        else:
-            n2 = s_n // 2
-            n2 -= n2 % 8
-            span_lo[top], span_n[top], phase[top] = s_lo, s_n, 1
-            span_lo[top + 1], span_n[top + 1], phase[top + 1] = s_lo + n2, s_n - n2, 0
-            span_lo[top + 2], span_n[top + 2], phase[top + 2] = s_lo, n2, 0
-            top += 3
-    return vals[0]
-
-
-@njit(cache=True, nogil=True)
-def _k_row_sum(x, t, k):  # pragma: no cover - compiled
-    # _k_pairwise(x[t], 0, k) for rows of up to 128, without the call
-    if k < 8:
-        res = 0.0
-        for j in range(k):
-            res += x[t, j]
-        return res
-    if k > 128:
-        return _k_pairwise(x[t], 0, k)
-    r0, r1, r2, r3 = x[t, 0], x[t, 1], x[t, 2], x[t, 3]
-    r4, r5, r6, r7 = x[t, 4], x[t, 5], x[t, 6], x[t, 7]
-    i = 8
-    while i < k - (k % 8):
-        r0 += x[t, i]
-        r1 += x[t, i + 1]
-        r2 += x[t, i + 2]
-        r3 += x[t, i + 3]
-        r4 += x[t, i + 4]
-        r5 += x[t, i + 5]
-        r6 += x[t, i + 6]
-        r7 += x[t, i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < k:
-        res += x[t, i]
-        i += 1
-    return res
-
-
-@njit(cache=True, nogil=True)
-def _k_row_sums(x):  # pragma: no cover - compiled
-    # x.sum(axis=1) of a C-contiguous (n, k) array
-    n, k = x.shape
-    out = np.empty(n)
-    for t in range(n):
-        out[t] = _k_row_sum(x, t, k)
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _k_outer_sums(x):  # pragma: no cover - compiled
-    # x.sum(axis=1) of a C-contiguous (a, b, c) array (x.sum(0) of (b, c): a = 1);
-    # with c == 1 the summed axis is contiguous and numpy sums it pairwise
-    a, b, c = x.shape
-    out = np.zeros((a, c))
-    for i in range(a):
-        if c == 1:
-            out[i, 0] = _k_pairwise(np.ascontiguousarray(x[i, :, 0]), 0, b)
-            continue
-        for j in range(b):
-            for q in range(c):
-                out[i, q] += x[i, j, q]
-    return out
-
-
 @njit(cache=True, nogil=True)
 def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
     # scipy's csr_matvecs: A @ x for a dense (n, m) x, rows accumulated from zero
@@ -259,7 +146,7 @@ def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, 
         for c in range(k):
             counts[pair_cell[q], c] = pair_sum[q, c]
     flat = counts.reshape(p, commands, p * k)
-    per_state = _k_outer_sums(flat)  # (P, P k)
+    per_state = outer_sums(flat)  # (P, P k)
     near = per_state + _k_csr_apply(ptr, idx, val, per_state)
     out3 = out.reshape(p, commands, p * k)
     for s in range(p):
@@ -285,14 +172,14 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
     if has_nb:
         _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
                          t_row, t_val, pooled)
-        pooled_den = _k_outer_sums(pooled) + nb_prior  # (the same adds, once per row)
+        pooled_den = outer_sums(pooled) + nb_prior  # (the same adds, once per row)
     else:
         pooled_den = np.zeros((0, 0))
     if commands > 1:
-        tot, pair_tot, rows_tot = _k_row_sums(stay_resp), _k_row_sums(pair_sum), _k_row_sums(rows)
+        tot, pair_tot, rows_tot = row_sums(stay_resp), row_sums(pair_sum), row_sums(rows)
     else:
         tot = pair_tot = rows_tot = np.zeros(0)
-    occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
+    occ_tot = outer_sums(occ.reshape(1, p, k))[0]
     leave = _k_leave(occ, occ_tot, glob, entry_prior) if commands == 1 else np.zeros((0, 0))
     _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
         entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot, tot,
@@ -317,7 +204,7 @@ def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route, mix, gam
     for t in range(n):
         for c in range(k):
             gamma[t, c] = alpha[t, c] * beta[t, c]
-        gsum = _k_row_sum(gamma, t, k)
+        gsum = row_sum(gamma, t, k)
         before = a0 if t == 0 else alpha[t - 1]
         if mixed:
             for c in range(k):
@@ -346,9 +233,9 @@ def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route, mix, gam
             switched[t, c] = g * (1.0 - share[t, c])
             per_context[c] += switched[t, c]
     if k == 1:
-        per_context[0] = _k_pairwise(switched[:, 0], 0, n)
-    total = _k_pairwise(switched.ravel(), 0, n * k)
-    return gamma, share, stay_resp, _k_pairwise(logz, 0, n), total, per_context
+        per_context[0] = pairwise_sum(switched[:, 0], 0, n)
+    total = pairwise_sum(switched.ravel(), 0, n * k)
+    return gamma, share, stay_resp, pairwise_sum(logz, 0, n), total, per_context
 
 
 @njit(cache=True, nogil=True)
@@ -367,12 +254,12 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
     for q in range(n_pairs):
         for c in range(k):
             counts[pair_cell[q], c] = pair_sum[q, c]
-    occ_tot = _k_outer_sums(occ.reshape(1, p, k))[0]
+    occ_tot = outer_sums(occ.reshape(1, p, k))[0]
     entry = np.empty((p, k))
     for j in range(p):
         for c in range(k):
             entry[j, c] = (occ[j, c] + entry_prior * glob[j]) / (occ_tot[c] + entry_prior)
-    rows = _k_outer_sums(counts3)
+    rows = outer_sums(counts3)
     if commands > 1:
         for i in range(n_rows):
             back[i] = entry
@@ -381,7 +268,7 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
             back[i] = entry
             for c in range(k):
                 back[i, i, c] = 0.0
-        norm = _k_outer_sums(back)
+        norm = outer_sums(back)
         for i in range(p):
             for j in range(p):
                 for c in range(k):
@@ -389,17 +276,17 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
     if has_nb:
         _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
                          t_row, t_val, pooled)
-        pooled_rows = _k_outer_sums(pooled)
+        pooled_rows = outer_sums(pooled)
         for i in range(n_rows):
             for j in range(p):
                 for c in range(k):
                     back[i, j, c] = ((pooled[i, j, c] + nb_prior * back[i, j, c])
                                      / (pooled_rows[i, c] + nb_prior))
     if commands > 1:  # clones of one shared model
-        shared = _k_row_sums(counts)  # (R P,): counts.sum(axis=2)
+        shared = row_sums(counts)  # (R P,): counts.sum(axis=2)
         shared_rows = np.empty(n_rows)
         for i in range(n_rows):
-            shared_rows[i] = _k_pairwise(shared, i * p, p)
+            shared_rows[i] = pairwise_sum(shared, i * p, p)
         for i in range(n_rows):
             for j in range(p):
                 for c in range(k):
@@ -458,13 +345,6 @@ def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prio
                             ix.nb is not None, ix.pair_cell, *ix.nb_arrays,
                             float(entry_prior), float(trans_prior), float(nb_prior),
                             *scratch)
-
-
-def axis1_sums(x: np.ndarray) -> np.ndarray:
-    """``x.sum(axis=1)`` of an (a, b, c) array in one compiled pass, numpy's bits (numpy's
-    own loop over a short last axis costs a call per row: the co-occurrence blocks of
-    :func:`hsmc.core.succession.together`, every EM iteration)."""
-    return _k_outer_sums(np.ascontiguousarray(x, dtype=float))
 
 
 def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:

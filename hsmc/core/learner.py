@@ -14,13 +14,11 @@ estimates, however the samples were batched and however many threads ran the job
 
 from __future__ import annotations
 
-import copy
 from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
 
-from .. import persist
 from ..events import (
     CHANGE_DETECTED,
     CONTEXT_RETURNED,
@@ -35,11 +33,11 @@ from .contexts import ContextModels
 from .discretizer import Discretizer, check_channels, sensor_changes
 from .estimate import Estimate, assemble, concat, empty
 from .kernels import cusum, shift_counts
-from .memory import ContextMemory, Signature, density, signature, similarity
+from .learner_state import Snapshots
+from .memory import ContextMemory, Signature
+from .recall import Recall
 from .recluster import Partition, recluster
 from .scaling import CLIP
-from .spectral import Embedding
-from .state_check import validate_state
 from .tracker import IdTable, local_index, match_ids, remap_posterior, track
 from .validate import check_batch
 from .window import TransitionWindow
@@ -55,12 +53,6 @@ class _Done:
         return self._value
 
 
-MIN_REMEMBERED = 1000  # window transitions a context must hold to be remembered
-MIN_RECALLED = 200  # ... and to be compared with the remembered ones
-RECALL_SIMILARITY = 0.3  # a look after a change: least likeness to a remembered context
-SEED_DENSITY = 0.02  # least kernel density of a signature where it seeds a transition
-
-
 class InlineExecutor:
     """Runs a job at submission. Any object with ``submit(fn, *args, **kw) -> .result()``
     (e.g. ``concurrent.futures.ThreadPoolExecutor``) can replace it."""
@@ -69,7 +61,7 @@ class InlineExecutor:
         return _Done(fn(*args, **kw))
 
 
-class Learner:
+class Learner(Recall, Snapshots):
     """Online, hierarchical learner of sensorimotor contexts (see the README).
 
     ``executor`` runs the re-clustering jobs (inline by default; anything with the
@@ -346,24 +338,6 @@ class Learner:
                    points if keep else None)
 
     # ------------------------------------------------------------------ re-clustering
-    def _probe(self) -> None:
-        """A look at the memory ``recall_delay`` transitions after a detected change: if
-        the data since the change lands where a remembered context lived more than where
-        any context in effect lives, the world has likely gone back to it, so its
-        re-clustering runs now and takes effect ``recall_apply_delay`` later (a false
-        alarm in a world that did not change keeps the slower path, with more data)."""
-        self.recall_at = -1
-        recent = self.n_transitions - self.change_at
-        seq = self.window.ordered()[0][-recent:]
-        occ = np.bincount(self.protos.dest(seq), minlength=self.config.n_prototypes)
-        sig = signature(occ.astype(float), self.protos.centers)
-        scale, width = self._likeness()
-        mem = max((similarity(sig, s, scale, width) for s in self.memory.sigs), default=0.0)
-        cur = max((similarity(sig, s, scale, width) for s in self.signatures.values()),
-                  default=0.0)
-        if mem >= RECALL_SIMILARITY and mem > cur:
-            self._trigger(fast=True)
-
     def _trigger(self, fast: bool = False) -> None:
         self.recall_at = -1
         states, labels = self.window.ordered()
@@ -387,26 +361,6 @@ class Learner:
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
                         "recent": recent, "steady": steady, "seeds": seeds, "motor": motor}
         self.next_trigger = self.n_transitions + self.interval
-
-    def _memory_seeds(self, states: np.ndarray, recent: int | None) -> np.ndarray | None:
-        """For each transition since a detected change, the remembered context whose
-        signature is densest where it lands, if that is denser than every context in
-        effect there (else -1): the memory's guess at which old contexts are back, for
-        the job to try (:func:`recluster`'s ``seeds``). None when there is nothing to
-        guess (no change, an empty memory, no transition seeded, or ``recall_seeds``
-        off)."""
-        if not (self.config.recall_seeds and recent and self.memory.ids):
-            return None
-        scale, width = self._likeness()
-        dens = np.stack([density(sig, self.protos.centers, scale, width)
-                         for sig in self.memory.sigs + list(self.signatures.values())])
-        m = len(self.memory.ids)
-        best = np.argmax(dens, axis=0)  # (P,) the densest signature at each prototype
-        floor = dens.max(0) >= SEED_DENSITY
-        pick = np.where((best < m) & floor, best, -1)
-        n = min(int(recent), len(states) - 1)  # transitions: the window's, at most
-        seeds = pick[self.protos.dest(np.asarray(states[len(states) - n:]))]
-        return seeds if (seeds >= 0).any() else None
 
     def motor_coordinates(self) -> np.ndarray | None:
         """The prototypes' motor coordinates (P, dm) in position mode, a job's input (for
@@ -498,61 +452,6 @@ class Learner:
                                      "sample": self.n_samples, "version": self.version})
         return self.version > 1 and not events[0][1] and not events[0][2] and not returned
 
-    def _remember(self, table: IdTable, new: list[int], retired: list[int],
-                  part: Partition, states: np.ndarray | None) -> list[int]:
-        """Context memory (:mod:`hsmc.core.memory`): retired contexts are stored with their
-        last signature; a new context that matches a stored one takes back its id (the
-        table is changed in place). Returns the ids that came back. A signature is the
-        context's occupancy in the window (states its transitions land in); only contexts
-        that held ``MIN_REMEMBERED`` transitions are remembered (a context of an early,
-        over-split partition is not worth recognizing), and a context is compared with
-        the remembered ones from the first time it holds ``MIN_RECALLED`` until it holds
-        ``MIN_REMEMBERED`` (a returning context's first few hundred transitions can still
-        lie on the states of the phase before it, so its first likeness may be too low)."""
-        if not self.config.memory or states is None:
-            return []
-        for cid in retired:
-            sig = self.signatures.pop(cid, None)
-            if sig is not None and sig.mass >= MIN_REMEMBERED:
-                self.memory.store(cid, sig)
-        centers = self.protos.centers
-        scale, width = self._likeness()
-        k, n = part.models.n_contexts, self.config.n_prototypes
-        occ = np.zeros((n, k))
-        ok = part.labels >= 0
-        np.add.at(occ, (self.protos.dest(states[1:][ok]), part.labels[ok]), 1.0)
-        sigs = {int(cid): signature(occ[:, j], centers)
-                for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_RECALLED}
-        back, before = [], self.signatures
-        looks = []  # (index, id) of the young contexts no remembered one was like enough
-        for j, cid in enumerate(table.ids.tolist()):
-            if cid not in sigs:
-                continue
-            young = cid not in before or before[cid].mass < MIN_REMEMBERED
-            if cid in new or young:  # the first looks at this context, while it is light
-                found = self.memory.take(sigs[cid], scale, width)
-                if found is None:
-                    looks.append((j, cid))
-                else:
-                    back.append(_give_back(table, j, cid, found, sigs, new, retired))
-        if looks:  # those that choose a remembered context by far, and it them
-            found = self.memory.take_mutual([sigs[c] for _, c in looks], scale, width)
-            for (j, cid), got in zip(looks, found, strict=True):
-                if got is not None:
-                    back.append(_give_back(table, j, cid, got, sigs, new, retired))
-        for cid, sig in list(sigs.items()):  # a fading context keeps its best likeness
-            prev = before.get(cid)
-            if prev is not None and cid not in back and sig.mass < 0.8 * prev.mass and \
-                    similarity(sig, prev, scale, width) >= 0.3:
-                sigs[cid] = prev
-        self.signatures = sigs
-        return back
-
-    def _likeness(self) -> tuple[np.ndarray, float]:
-        """Feature scale and kernel width that signatures are compared in (three typical
-        sample-to-prototype distances)."""
-        return self.protos.scale, 3.0 * max(self.protos.typical, 1e-6)
-
     def _lift_ids(self, level1_ids: np.ndarray, lv: int) -> np.ndarray:
         """Level-lv ids of window transitions from their stored level-1 ids (under the
         partition in effect before the new one)."""
@@ -615,207 +514,11 @@ class Learner:
     def models(self) -> ContextModels | None:
         return self.partition.models if self.partition else None
 
-    # ------------------------------------------------------------------ state
+    # ------------------------------------------------------------------ state (saving
+    # and restoring: :mod:`hsmc.core.learner_state`)
     def _new_prototypes(self) -> Discretizer:
         cfg = self.config
         return Discretizer(cfg.n_prototypes, cfg.commands, seed=cfg.seed, novelty=cfg.novelty,
                            scale_decay=1.0 - cfg.block / cfg.window,
                            clip=CLIP if cfg.robust_scale else 0.0, settle=cfg.settle,
                            follow=cfg.novelty_follow, moved_usage=cfg.moved_start)
-
-    def state_dict(self) -> dict[str, Any]:
-        """The whole state: named arrays plus ``meta``, one JSON-able record (copies).
-
-        Derivable state (the windowed count matrix) is rebuilt on load, not stored. A
-        pending re-clustering is stored as its inputs and re-submitted on load; the job is
-        deterministic, so the restored learner gives exactly the estimates of the original.
-        """
-        a: dict[str, Any] = {}
-        meta: dict[str, Any] = {
-            "format": FORMAT, "config": asdict(self.config), "dims": self.dims,
-            "n_samples": self.n_samples, "n_transitions": self.n_transitions,
-            "n_duplicates": self.n_duplicates, "last_state": self.last_state,
-            "version": self.version, "next_trigger": self.next_trigger,
-            "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
-            "cusum": self.cusum, "expect": self.expect, "change_at": self.change_at,
-            "recall_at": self.recall_at,
-            "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
-        }
-        if self.protos.ready:
-            for k, v in self.protos.state_dict().items():
-                a[f"protos.{k}"] = v
-        a["warm"] = np.vstack(self._warm) if self._warm else np.zeros((0, 0))
-        a["last_rates"] = self.last_rates if self.last_rates is not None else np.zeros(0)
-        a["block_x"] = np.vstack(self._block_x) if self._block_x else np.zeros((0, 0))
-        a["block_s"] = (np.concatenate(self._block_s) if self._block_s
-                        else np.zeros(0, np.int64))
-        for k, v in self.window.state_dict().items():
-            a[f"window.{k}"] = v
-        a["alpha"] = self.alpha
-        active = ContextMemory(capacity=len(self.signatures) + 1,
-                               ids=list(self.signatures), sigs=list(self.signatures.values()))
-        for name, mem in (("memory", self.memory), ("signatures", active)):
-            for k, v in mem.state_dict().items():
-                a[f"{name}.{k}"] = v
-        if self.partition is None:
-            a["marginal"] = self.marginal
-        for i, t in enumerate(self.tables):
-            a[f"level{i}.ids"] = t.ids
-        if self.partition is not None:
-            p = self.partition
-            m = p.models
-            a.update({"part.trans": m.trans, "part.entry": m.entry, "part.weights": m.weights,
-                      "part.labels": p.labels})
-            if m.follow is not None:
-                a["part.follow"], a["part.near"] = m.follow, m.near
-            for i, g in enumerate(p.level_maps):
-                a[f"part.map{i}"] = g
-            if p.embedding is not None:
-                e = p.embedding
-                a.update({"part.emb.values": e.values, "part.emb.vectors": e.vectors,
-                          "part.emb.nodes": e.nodes})
-                meta["emb_n_nodes"] = e.n_nodes
-            if p.node_labels is not None:
-                a["part.node_labels"] = p.node_labels
-            meta["partition"] = {"switch": m.switch, "info": p.info,
-                                 "n_maps": len(p.level_maps)}
-        if self.pending is not None:
-            pend = self.pending
-            a["pending.states"], a["pending.labels"] = pend["states"], pend["labels"]
-            if pend["neighbours"] is not None:
-                a["pending.neighbours"] = pend["neighbours"]
-            if pend.get("seeds") is not None:
-                a["pending.seeds"] = pend["seeds"]
-            if pend.get("motor") is not None:
-                a["pending.motor"] = pend["motor"]
-            meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
-                               "k_hint": pend["k_hint"], "recent": pend["recent"],
-                               "steady": pend["steady"]}
-        a = {k: np.array(v, copy=True) for k, v in a.items()}
-        a["meta"] = copy.deepcopy(meta)
-        return a
-
-    def load_state(self, state: dict[str, Any]) -> None:
-        """Become the learner ``state`` (from :meth:`state_dict`) describes; its config must
-        be this learner's (:meth:`from_state` takes it from the state). A pending
-        re-clustering is re-submitted to this learner's executor."""
-        meta = state["meta"]
-        cfg = _config_of(meta)
-        if cfg != self.config:
-            raise ValueError("the state was saved with another config (use Learner.from_state)")
-        validate_state(state, cfg)  # any damage: one ValueError naming the field
-        a = state
-        self.dims = tuple(meta["dims"]) if meta["dims"] else None
-        for key in ("n_samples", "n_transitions", "n_duplicates", "last_state", "version",
-                    "next_trigger", "p_dup", "interval", "cusum", "expect", "change_at"):
-            setattr(self, key, meta[key])
-        self.recall_at = int(meta.get("recall_at", -1))  # older snapshots: none pending
-        self._events = copy.deepcopy(meta["events"])
-        self.protos = self._new_prototypes()
-        if "protos.centers" in a:
-            self.protos.load_state({k[7:]: v for k, v in a.items() if k.startswith("protos.")},
-                                   self.dims[0])
-        self._warm = [np.array(a["warm"])] if a["warm"].size else []
-        rates = a.get("last_rates")  # absent in snapshots from before change channels
-        self.last_rates = (np.array(rates, dtype=float) if rates is not None and rates.size
-                           else None)
-        self._block_x = [np.array(a["block_x"])] if a["block_x"].size else []
-        self._block_s = [a["block_s"].astype(np.int64)] if a["block_s"].size else []
-        self.window = TransitionWindow(cfg.window + 1)
-        self.window.load_state({k: a[f"window.{k}"] for k in ("states", "labels", "total",
-                                                              "points") if f"window.{k}" in a})
-        self.counts = self._window_counts()
-        self.alpha = a["alpha"].astype(float)
-        keys = ("ids", "points", "weights", "mass")
-        self.memory = ContextMemory(capacity=cfg.memory)
-        self.memory.load_state({k: a[f"memory.{k}"] for k in keys})
-        active = ContextMemory()
-        active.load_state({k: a[f"signatures.{k}"] for k in keys})
-        self.signatures = dict(zip(active.ids, active.sigs, strict=True))
-        self.marginal = (a["marginal"].astype(float) if "marginal" in a
-                         else np.zeros_like(self.counts))
-        self.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)
-                       for i, nxt in enumerate(meta["next_ids"])]
-        self.partition = None
-        pm = meta["partition"]
-        if pm is not None:
-            models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
-                                   pm["switch"], cfg.commands, a.get("part.follow"),
-                                   a.get("part.near"))
-            emb = None
-            if "part.emb.values" in a:
-                emb = Embedding(a["part.emb.values"], a["part.emb.vectors"],
-                                a["part.emb.nodes"], meta["emb_n_nodes"])
-            maps = [a[f"part.map{i}"].astype(np.int64) for i in range(pm["n_maps"])]
-            self.partition = Partition(models, a["part.labels"].astype(np.int64), maps, emb,
-                                       a.get("part.node_labels"), copy.deepcopy(pm["info"]))
-        self.pending = None
-        pend = meta["pending"]
-        if pend is not None:
-            states = a["pending.states"].astype(np.int64)
-            prev = self.partition.models if self.partition is not None else None
-            nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
-                    else None)
-            steady = bool(pend.get("steady", False))  # older snapshots: a full job
-            seeds = (a["pending.seeds"].astype(np.int64) if "pending.seeds" in a else None)
-            motor = (a["pending.motor"].astype(float) if "pending.motor" in a
-                     else None)  # older snapshots: the job without nearly disjoint manifolds
-            future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady,
-                                  seeds, motor)
-            self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
-                            "steady": steady, "seeds": seeds, "motor": motor,
-                            "labels": a["pending.labels"].astype(np.int64)}
-
-    @classmethod
-    def from_state(cls, state: dict[str, Any], executor=None, job_map=None) -> Learner:
-        """A learner in the state ``state`` (from :meth:`state_dict`), with its config."""
-        lr = cls(_config_of(state["meta"]), executor=executor, job_map=job_map)
-        lr.load_state(state)
-        return lr
-
-    def snapshot(self) -> bytes:
-        """The whole state as ``.npz`` bytes (no pickle; see :mod:`hsmc.persist`)."""
-        return persist.dumps(self.state_dict())
-
-    @classmethod
-    def from_snapshot(cls, data: bytes, executor=None, job_map=None) -> Learner:
-        """A learner from :meth:`snapshot` bytes; ValueError if they are not a snapshot."""
-        return cls.from_state(persist.loads(data), executor, job_map)
-
-    def save(self, path) -> None:
-        """Write the snapshot to ``path``, atomically (temp file, fsync, rename)."""
-        persist.save(path, self.state_dict())
-
-    @classmethod
-    def load(cls, path, executor=None, job_map=None) -> Learner:
-        """A learner from a snapshot file; ValueError naming the path if unreadable."""
-        return persist.load(path, lambda state: cls.from_state(state, executor, job_map))
-
-
-def _give_back(table: IdTable, j: int, cid: int, found: tuple[int, Signature],
-               sigs: dict[int, Signature], new: list[int], retired: list[int]) -> int:
-    """Context ``j`` of the table (id ``cid``) is the remembered one ``found``: it takes
-    back the old id. Seen again for a moment (a few hundred transitions), it keeps the
-    likeness it was remembered by until its new data outweighs it: else, leaving again
-    before it grows, it would be too light to remember. A kept id that gives way to the
-    old one is retired (said so in the events). Returns the old id."""
-    old, kept = found
-    table.ids[j] = old
-    seen = sigs.pop(cid)
-    sigs[old] = seen if seen.mass >= kept.mass else kept
-    if cid not in new:
-        retired.append(cid)
-    return old
-
-
-FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it
-
-
-def _config_of(meta: dict[str, Any]) -> LearnerConfig:
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        got = meta.get("format") if isinstance(meta, dict) else None
-        raise ValueError(f"not an hsmc snapshot (format {got!r})")
-    try:
-        return LearnerConfig(**meta["config"])
-    except (TypeError, KeyError) as exc:
-        raise ValueError(f"snapshot config: {exc}") from None

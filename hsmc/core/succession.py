@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .em_kernels import COMPILED, axis1_sums
+from .jit import COMPILED
+from .np_sums import axis1_sums
 from .recursion import flat_rows
 
 __all__ = ["FOLLOW_BLOCK", "JUMP", "STEP", "follow_pair", "jump_route", "posterior_routed",
@@ -82,7 +83,7 @@ def together(resp: np.ndarray, block: int = FOLLOW_BLOCK, compiled: bool = True)
     transitions (the last one may be shorter): sum over blocks of mass(c') mass(c), from
     responsibilities (T, k). Each block's mass is summed in transition order (no BLAS),
     so the bits do not depend on the machine. ``compiled``: the blocks' masses in one
-    compiled pass (:func:`hsmc.core.em_kernels.axis1_sums`, the same bits)."""
+    compiled pass (:func:`hsmc.core.np_sums.axis1_sums`, the same bits)."""
     n, k = resp.shape
     full = n // block
     blocks = resp[: full * block].reshape(full, block, k)
