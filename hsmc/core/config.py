@@ -153,11 +153,11 @@ class LearnerConfig:
                                     Interval(Real, 0, None))
     change_slack: float = _spec(0.5, "bits per transition of surprise above expectation "
                                 "tolerated by the change detector", Interval(Real, 0, None))
-    change_apply_delay: int | None = _spec(None, "transitions between a re-clustering a "
+    change_apply_delay: int | None = _spec(1000, "transitions between a re-clustering a "
                                            "detected change triggered and its partition "
-                                           "taking effect (null: apply_delay; 1000, with "
-                                           "change_delay 800, finds returning contexts "
-                                           "sooner: README)", None,
+                                           "taking effect (null: apply_delay; sooner than "
+                                           "a scheduled one, as the world has moved on: "
+                                           "README, open world)", None,
                                            Interval(Integral, 1, None))
     change_delay: int = _spec(1500, "transitions from a detected change to its re-clustering "
                               "(>= block)", Interval(Integral, 1, None))

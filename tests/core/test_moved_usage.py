@@ -45,10 +45,14 @@ def test_new_walls_get_states_of_their_own():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_returning_walls_are_found_again(seed):
-    # measured: ARI 0.983, 0.972; the first version's rule 0.772, 0.702
-    ari, _ = _run(RETURN, seed, 24000)
-    ari1, _ = _run(RETURN, seed, 24000, moved_usage="one")
+    # measured: ARI 0.983, 0.972; the first version's rule 0.772, 0.702. Both with a
+    # change's job taking effect after apply_delay (change_apply_delay null): with the
+    # default 1 000 the first version's rule finds them too in this small world (0.975,
+    # 0.980; the median start 0.981, 0.974), so the contrast is measured where it shows
+    ari, _ = _run(RETURN, seed, 24000, change_apply_delay=None)
+    ari1, _ = _run(RETURN, seed, 24000, moved_usage="one", change_apply_delay=None)
     assert ari >= 0.95 and ari >= ari1 + 0.1, (ari, ari1)
+    assert _run(RETURN, seed, 24000)[0] >= 0.95  # the defaults
 
 
 def test_validated():

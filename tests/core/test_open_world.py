@@ -182,7 +182,11 @@ SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window 
 # the first version's vocabulary too: with moved prototypes at the median usage and the
 # window re-read, walls 0 and 1 keep their states through phase 2 of this planted world
 # and the contexts in effect see the return at once, so the look is not needed there
-FLAT = dict(SMALL, follow_mix=None, near_cut=0.0, moved_usage="one", reread_window=False)
+# And a change's job taking effect after apply_delay, as before change_apply_delay's
+# default of 1 000: sooner, phase 2's change jobs land before the memory is filled, and
+# their seeds and looks come before the return
+FLAT = dict(SMALL, follow_mix=None, near_cut=0.0, moved_usage="one", reread_window=False,
+            change_apply_delay=None)
 
 
 @pytest.fixture(scope="module")

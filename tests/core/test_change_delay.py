@@ -1,0 +1,34 @@
+"""A re-clustering that a detected change triggered takes effect sooner than a scheduled
+one (``change_apply_delay``, 1 000 transitions against ``apply_delay``'s 2 000): the world
+has moved on, so a partition of the old world is not worth keeping for longer, and the
+new configurations get contexts of their own that much sooner."""
+
+import numpy as np
+import pytest
+
+from hsmc import Learner, LearnerConfig
+from hsmc.evaluation import openworld
+from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases
+
+APPEAR = "8000:0,1,2;12000:0-4"  # walls 3, 4 appear at sample 8 000
+
+
+def _latency(seed: int, **options) -> int:
+    """Samples from the new walls' appearance until both have a context of their own
+    (the eval's ``detection_latency_max``); a large number if never."""
+    cfg = WorldConfig(phases=parse_phases(APPEAR))
+    c = WallWorld(cfg, seed=seed).step(20000)
+    lr = Learner(LearnerConfig(**options))
+    ctx = [lr.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100]).contexts[:, 0]
+           for i in range(0, 20000, 100)]
+    lat = openworld.detection_latency(c.config, np.concatenate(ctx),
+                                      start=int(cfg.phase_starts()[0]))
+    return max(v if v is not None else 10**6 for v in lat.values())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_new_walls_get_contexts_sooner(seed):
+    # measured (seeds 0-3): 6 500 6 000 6 500 6 000 against 8 500 8 000 8 000 8 500
+    fast = _latency(seed)
+    slow = _latency(seed, change_apply_delay=None)  # a change's job waits apply_delay
+    assert fast <= slow - 1000 and fast <= 7000, (fast, slow)
