@@ -51,13 +51,29 @@ def job_running(learner: Any) -> bool:
 
 def apply_free(learner: Any, n: int) -> bool:
     """Whether ``n`` more samples surely put no new partition in effect: none pending can
-    be reached, and no trigger (the earliest a triggered job can apply is one transition
-    after it). Unknown learners are never grouped."""
+    be reached, no trigger (the earliest a triggered job can apply is one transition
+    after it), and no job of a change detected among them (see :func:`_change_soonest`).
+    Unknown learners are never grouped."""
     if not hasattr(learner, "pending") or not hasattr(learner, "earliest_trigger"):
         return False
     pend = learner.pending
     limit = pend["apply_at"] if pend else learner.earliest_trigger + 1
-    return _reach(learner, n) < limit
+    return _reach(learner, n) < min(limit, _change_soonest(learner))
+
+
+def _change_soonest(learner: Any) -> int:
+    """The soonest transition count at which the job of a change not yet detected can
+    take effect: the detection is at least one transition on, its job (or the look at
+    the memory that can trigger one) at least ``min(change_delay, recall_delay)`` later,
+    and it applies at least one transition after that. The detector does not watch
+    while a job is pending or a change already waits for its job (those are bounded by
+    ``apply_at`` and ``earliest_trigger``)."""
+    cfg = getattr(learner, "config", None)
+    if (cfg is None or not getattr(cfg, "change_threshold", 0) or learner.pending
+            or getattr(learner, "change_at", -1) >= 0):
+        return 2**62
+    delays = [cfg.change_delay] + ([cfg.recall_delay] if cfg.recall_delay else [])
+    return learner.n_transitions + 1 + min(delays) + 1
 
 
 def _reach(learner: Any, n: int) -> int:

@@ -18,7 +18,7 @@ from hsmc.events import CHANGE_DETECTED
 from hsmc.service.coalesce import job_running, process_many
 from hsmc.service.learner_service import LearnerService
 from hsmc.service.processor import AgentProcessor
-from hsmc.sim.wall import WallWorld, preset
+from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases, preset
 from hsmc.types import SampleBatch
 
 SMALL = dict(n_prototypes=24, warmup=200, block=50, window=1500, first_recluster=400,
@@ -203,3 +203,22 @@ def test_a_group_that_spans_the_warm_up_is_cut_before_the_first_partition() -> N
     got = process_many(many, msgs[:1])[0] + process_many(many, msgs[1:])[0]
     _same(ref, got)
     assert many.learner.version > 0  # the group did run into partitions
+
+
+def test_a_group_is_cut_before_a_change_can_take_effect_inside_it() -> None:
+    """A change detected inside a group triggers its job ``change_delay`` transitions
+    later and that job takes effect soon after, with no trigger or pending job to say so
+    beforehand; a group must end before the soonest such job could apply, or its first
+    messages would list that partition's contexts."""
+    cfg = {**SMALL, "change_delay": 100, "recall_delay": 0}
+    world = WorldConfig(phases=parse_phases("3000:0,1;5000:0-4"))  # walls 2-4 appear
+    c = WallWorld(world, seed=0).step(8000)
+    msgs = [(wire.encode_samples(SampleBatch(c.seq[a:a + 100], c.t[a:a + 100],
+                                             c.motor[a:a + 100], c.sensor[a:a + 100])), P)
+            for a in range(0, 8000, 100)]
+    one = AgentProcessor("r1", Learner(**cfg))
+    ref = [one.process(p, e) for p, e in msgs]
+    assert any(e["kind"] == CHANGE_DETECTED for r in ref[30:] for e in r.events)
+    many = AgentProcessor("r1", Learner(**cfg))
+    got = process_many(many, msgs[:30])[0] + process_many(many, msgs[30:])[0]
+    _same(ref, got)
