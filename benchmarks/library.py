@@ -5,7 +5,8 @@
 - amortized over a whole 60 000-step run of translate-rotate-3x2 including all its
   re-clusterings (inline);
 - one full re-clustering job on the default (30 000-transition) window, cold and warm,
-  and the steady re-fit a job is while the world does not change;
+  the narrow search a job is while the window grows and the partition holds, and the
+  steady re-fit a job is while the world does not change;
 - the same jobs and the amortized run with each job's candidates scored on two threads
   (``Learner(job_map=pool.map)``, the service's default ``--job-threads 2``), checked to
   give the same estimates;
@@ -104,6 +105,11 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         t0 = time.perf_counter()
         recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, **kw)
         out["recluster_job_warm_s"] = time.perf_counter() - t0
+        # the job of a growing window whose partition held: k searched around its k
+        t0 = time.perf_counter()
+        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, narrow=True,
+                  **kw)
+        out["recluster_job_narrow_s"] = time.perf_counter() - t0
         # the job of a world that has not changed: the contexts in effect re-fitted
         t0 = time.perf_counter()
         recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True,
@@ -167,6 +173,8 @@ ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
      "recluster_job_warm_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     (f"  warm, candidates on {JOB_THREADS} threads", "recluster_job_warm_threads_s", "s",
      lambda v: v <= 0.03, "<= 0.03 s"),
+    ("  warm: narrow search (the partition held, the window still growing)",
+     "recluster_job_narrow_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("  warm: steady re-fit (no change detected, the partition held)",
      "recluster_job_steady_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("same, cold", "recluster_job_s", "s", lambda v: v <= 0.1, "<= 0.1 s"),

@@ -3,7 +3,9 @@
 
 Runs the default learner on translate-rotate-3x2 until its window is full, then profiles
 one cold job (no previous partition), one warm job (the partition in effect as a
-candidate) and one steady re-fit (the job while nothing changes) on that window with
+candidate), one narrow search (the job of a growing window whose partition held: k
+around the previous k) and one steady re-fit (the job while nothing changes) on that
+window with
 cProfile, and prints the cumulative time of each stage:
 the spectral embedding and NJW labels, the held-out scores of the candidates (k search,
 warm and change-aware candidates, clone merges), the final EM fits, the meta-state levels,
@@ -60,13 +62,15 @@ def profile_job(steps: int = 40000) -> dict:
     prev = lr.models
     out: dict = {"window_transitions": int(len(states) - 1)}
     with threadpool_limits(1):
-        for name, hint, models, steady in (("cold", None, None, False),
-                                           ("warm", prev.n_contexts, prev, False),
-                                           ("steady", prev.n_contexts, prev, True)):
+        for name, hint, models, steady, narrow in (
+                ("cold", None, None, False, False), ("warm", prev.n_contexts, prev, False, False),
+                ("narrow", prev.n_contexts, prev, False, True),
+                ("steady", prev.n_contexts, prev, True, False)):
             pr = cProfile.Profile()
             pr.enable()
             part = job.recluster(states, lr.config.n_prototypes, lr.config, hint, models, nbrs,
-                                 steady=steady, motor=lr.motor_coordinates())
+                                 steady=steady, narrow=narrow,
+                                 motor=lr.motor_coordinates())
             match_ids(lr.tables[0], lr.window.ordered()[1][1:], part.labels,
                       part.models.n_contexts)
             pr.disable()
@@ -86,11 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"re-clustering job on a {res['window_transitions']}-transition window "
           "(translate-rotate-3x2), seconds (cumulative, cProfile):")
-    print(f"{'stage':40s} {'cold':>8s} {'warm':>8s} {'steady':>8s}")
+    print(f"{'stage':40s} {'cold':>8s} {'warm':>8s} {'narrow':>8s} {'steady':>8s}")
     for stage in ["total_s", *STAGES]:
         label = "whole job" if stage == "total_s" else stage
         print(f"{label:40s}" + "".join(f" {res[j][stage]:8.3f}"
-                                       for j in ("cold", "warm", "steady")))
+                                       for j in ("cold", "warm", "narrow", "steady")))
     return 0
 
 

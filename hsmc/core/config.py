@@ -197,6 +197,10 @@ class LearnerConfig:
                         "spares taken longest-unvisited first (0: the least used, the "
                         "first version's rule)", Interval(Integral, 0, None))
 
+    narrow_search: bool = _spec(True, "while the window grows and the last partition held "
+                                "(no change detected since), a re-clustering tries only the "
+                                "previous k and its neighbours, not the coarse look lower",
+                                _Bool())
     steady_refit: bool = _spec(True, "while the world is unchanged (no change detected, the "
                                "last partition held, the window full) a re-clustering only "
                                "re-fits the contexts in effect", _Bool())

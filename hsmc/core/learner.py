@@ -348,8 +348,10 @@ class Learner(Recall, Snapshots):
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
         self.change_at = -1
         steady = self._steady(len(states), recent)
+        narrow = not steady and self._held(recent) and self.config.narrow_search
         seeds = self._memory_seeds(states, recent) if not steady else None
-        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds, motor)
+        future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds, motor,
+                              narrow)
         cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
         delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
@@ -359,7 +361,8 @@ class Learner(Recall, Snapshots):
         self.pending = {"apply_at": self.n_transitions + delay,
                         "future": future, "labels": labels[1:], "trigger": self.n_transitions,
                         "states": states, "k_hint": k_hint, "neighbours": nbrs,
-                        "recent": recent, "steady": steady, "seeds": seeds, "motor": motor}
+                        "recent": recent, "steady": steady, "seeds": seeds, "motor": motor,
+                        "narrow": narrow}
         self.next_trigger = self.n_transitions + self.interval
 
     def motor_coordinates(self) -> np.ndarray | None:
@@ -371,7 +374,7 @@ class Learner(Recall, Snapshots):
         return np.array(self.protos.centers[:, : self.protos.n_motor], dtype=float)
 
     def _submit(self, states, k_hint, prev_models, nbrs, recent, steady, seeds=None,
-                motor=None):
+                motor=None, narrow=False):
         """Hand a re-clustering job to the executor (its scores to ``job_map``, if set:
         a process pool cannot take a thread pool's map, so none is passed by default)."""
         kw = {"pmap": self.job_map} if self.job_map is not None else {}
@@ -379,18 +382,25 @@ class Learner(Recall, Snapshots):
             kw["seeds"] = seeds
         if motor is not None:
             kw["motor"] = motor
+        if narrow:
+            kw["narrow"] = True
         return self.executor.submit(recluster, states, self.config.n_prototypes,
                                     self.config, k_hint, prev_models, nbrs, recent, steady, **kw)
 
+    def _held(self, recent: int | None) -> bool:
+        """The last partition held (its interval doubled) and no change was detected
+        since: the world looks as it did, so a job need not look far from its k."""
+        return (self.partition is not None and recent is None
+                and self.interval > self.config.recluster_every)
+
     def _steady(self, n_states: int, recent: int | None) -> bool:
         """Whether the next job may only re-fit the contexts in effect (see
-        :func:`recluster`): the last partition held (its interval doubled), no change was
-        detected since, and the window is full (while it grows, more data may show more
-        contexts, so the anytime refinement searches again). A function of the learner's
-        state, so a resumed run asks for the same job."""
-        cfg = self.config
-        return (cfg.steady_refit and self.partition is not None and recent is None
-                and self.interval > cfg.recluster_every and n_states > cfg.window)
+        :func:`recluster`): the last partition held and no change was detected since
+        (:meth:`_held`), and the window is full (while it grows, more data may show more
+        contexts, so the anytime refinement searches again, around the previous k:
+        ``narrow_search``). A function of the learner's state, so a resumed run asks for
+        the same job."""
+        return self.config.steady_refit and self._held(recent) and n_states > self.config.window
 
     def _apply(self) -> None:
         pend, self.pending = self.pending, None

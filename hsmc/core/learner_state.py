@@ -111,7 +111,7 @@ class Snapshots:
                 a["pending.motor"] = pend["motor"]
             meta["pending"] = {"apply_at": pend["apply_at"], "trigger": pend["trigger"],
                                "k_hint": pend["k_hint"], "recent": pend["recent"],
-                               "steady": pend["steady"]}
+                               "steady": pend["steady"], "narrow": pend.get("narrow", False)}
         a = {k: np.array(v, copy=True) for k, v in a.items()}
         a["meta"] = copy.deepcopy(meta)
         return a
@@ -178,13 +178,14 @@ class Snapshots:
             nbrs = (a["pending.neighbours"].astype(np.int64) if "pending.neighbours" in a
                     else None)
             steady = bool(pend.get("steady", False))  # older snapshots: a full job
+            narrow = bool(pend.get("narrow", False))  # ... with the whole k search
             seeds = (a["pending.seeds"].astype(np.int64) if "pending.seeds" in a else None)
             motor = (a["pending.motor"].astype(float) if "pending.motor" in a
                      else None)  # older snapshots: the job without nearly disjoint manifolds
             future = self._submit(states, pend["k_hint"], prev, nbrs, pend["recent"], steady,
-                                  seeds, motor)
+                                  seeds, motor, narrow)
             self.pending = {**pend, "future": future, "states": states, "neighbours": nbrs,
-                            "steady": steady, "seeds": seeds, "motor": motor,
+                            "steady": steady, "seeds": seeds, "motor": motor, "narrow": narrow,
                             "labels": a["pending.labels"].astype(np.int64)}
 
     @classmethod

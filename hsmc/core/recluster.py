@@ -78,7 +78,7 @@ def _call(job: Callable[[], object]) -> object:
 
 def _search_k(
     score, k_hint: int | None, k_max: int, parsimony: bool, k_manifolds: int = 0,
-    pmap: Map = map, side: Sequence[Callable[[], object]] = (),
+    pmap: Map = map, side: Sequence[Callable[[], object]] = (), narrow: bool = False,
 ) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
     is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
@@ -90,7 +90,9 @@ def _search_k(
 
     The k of a step are scored through ``pmap``, and the first step also runs the ``side``
     jobs (other labellings of the job, memoized by the scorer): each score is a pure
-    function of its k, so a pool's map gives the same choice as ``map``, sooner."""
+    function of its k, so a pool's map gives the same choice as ``map``, sooner.
+    ``narrow``: the first step is the previous k and its neighbours only (no coarse look
+    lower); the climb goes on from the best of them as usual."""
     logs: dict[int, np.ndarray] = {}
 
     def score_all(ks, extra=()) -> None:
@@ -106,6 +108,8 @@ def _search_k(
 
     if k_hint is None:
         grid = {k for k in (1, 2, 3, 4, 6, 8, 12, 16) if k <= k_max}
+    elif narrow:
+        grid = {k for k in (k_hint - 1, k_hint, k_hint + 1) if 1 <= k <= k_max}
     else:  # around the previous k, plus a coarse look lower to escape early over-splits
         grid = {k for k in (1, 2, 4, k_hint // 2, k_hint - 1, k_hint, k_hint + 1)
                 if 1 <= k <= k_max}
@@ -146,7 +150,7 @@ def _manifolds(states, n_states, p: LearnerConfig, neighbours, motor=None) -> np
 
 def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
                      parts: np.ndarray | None = None, pmap: Map = map,
-                     side: Sequence[Callable[[], object]] = ()):
+                     side: Sequence[Callable[[], object]] = (), narrow: bool = False):
     """Fresh labels of a state sequence's transitions: NJW on its transition graph with k
     fixed or chosen by held-out prediction (``heldout``, a scorer of these states; the
     candidates through ``pmap``, with the ``side`` jobs, see :func:`_search_k`).
@@ -195,7 +199,7 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
             score(k)
     else:
         k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony,
-                              k_parts, pmap, side)
+                              k_parts, pmap, side, narrow)
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
@@ -240,6 +244,7 @@ def recluster(
     pmap: Map = map,
     seeds: np.ndarray | None = None,
     motor: np.ndarray | None = None,
+    narrow: bool = False,
 ) -> Partition:
     """Partition the window's duplicate-free state sequence ``states``.
 
@@ -260,7 +265,9 @@ def recluster(
     the last ``len(seeds)`` transitions, the remembered context each lands in (-1: none),
     from the learner's context memory; the contexts in effect with those transitions
     given to the remembered contexts are one more candidate. ``motor`` (P, dm): the
-    prototypes' motor coordinates (position mode), for the nearly disjoint manifolds."""
+    prototypes' motor coordinates (position mode), for the nearly disjoint manifolds.
+    ``narrow``: the last partition held and nothing changed since, so the candidate k
+    start at ``k_hint`` and its neighbours (see :func:`_search_k`)."""
     prev, cur = states[:-1], states[1:]
     usable = prev_models is not None and not p.k and prev_models.n_states == n_states
     steady = steady and usable
@@ -286,7 +293,8 @@ def recluster(
                 combo_of["memory"] = _with_memory(warm, np.asarray(seeds, dtype=np.int64))
                 side.append(lambda: heldout(combo_of["memory"]))
         labels, k, emb, graph, node, scores = _spectral_labels(states, n_states, p, k_hint,
-                                                               heldout, parts, pmap, side)
+                                                               heldout, parts, pmap, side,
+                                                               narrow)
         info = {"eigenvalues": emb.values.tolist()}
         if scores:
             info["heldout"] = {str(kk): v for kk, v in sorted(scores.items())}

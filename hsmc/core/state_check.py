@@ -296,8 +296,9 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         _int(pend, "apply_at", trig, MAX_COUNT)
         _int(pend, "k_hint", 1, max(cfg.k_max, 1) * 8, none=True)
         _int(pend, "recent", 0, MAX_COUNT, none=True)
-        if not isinstance(pend.get("steady", False), bool):
-            _fail("pending.steady", "expected true or false")
+        for flag in ("steady", "narrow"):
+            if not isinstance(pend.get(flag, False), bool):
+                _fail(f"pending.{flag}", "expected true or false")
         ps = _arr(state, "pending.states", "i", 1)
         if len(ps) > cfg.window + 1:
             _fail("pending.states", "longer than the window")
