@@ -10,6 +10,8 @@ from hsmc.core import learner as learner_mod
 from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases, preset
 
+from .resume import assert_resume_exact
+
 
 def tried(monkeypatch, cfg, chunk):
     """Run the stream; return, per full job, (k_hint, the k it scored, narrow asked),
@@ -55,19 +57,5 @@ def test_a_change_brings_the_whole_search_back(monkeypatch):
 
 def test_resume_with_a_pending_narrow_job():
     c = WallWorld(preset("translate5"), seed=2).step(24000)
-    cfg = LearnerConfig()
-    ref = Learner(cfg)
-    a = [ref.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100]) for i in range(0, 24000, 100)]
-    lr = Learner(cfg)
-    cut = None
-    for i in range(0, 24000, 100):
-        lr.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100])
-        if lr.pending is not None and lr.pending["narrow"]:
-            cut = i + 100
-            break
-    assert cut is not None, "no narrow job pending in the stream"
-    again = Learner.from_snapshot(lr.snapshot())
-    assert again.pending["narrow"]
-    b = [again.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100]) for i in range(cut, 24000, 100)]
-    got = np.vstack([e.contexts for e in b])
-    np.testing.assert_array_equal(got, np.vstack([e.contexts for e in a])[cut:])
+    assert_resume_exact(c, LearnerConfig(), lambda lr: bool(lr.pending and lr.pending["narrow"]),
+                        "narrow job pending")
