@@ -102,6 +102,7 @@ class Learner(Recall, Snapshots):
         self.pending: dict[str, Any] | None = None
         self.memory = ContextMemory(capacity=cfg.memory)  # contexts that left the window
         self.signatures: dict[int, Signature] = {}  # of the contexts in effect, by id
+        self.frozen: dict[int, int] = {}  # ids whose remembered signature stays (recall)
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
         self.change_at = -1  # transition of the last detected change (-1: none pending)
         self.recall_at = -1  # transition of a pending look at the memory after a change
@@ -405,7 +406,7 @@ class Learner(Recall, Snapshots):
     def _apply(self) -> None:
         pend, self.pending = self.pending, None
         part: Partition = pend["future"].result()
-        stable = self._install(part, pend["labels"], pend["states"])
+        stable = self._install(part, pend["labels"], pend["states"], pend["trigger"])
         cfg = self.config
         # re-cluster less often while nothing changes; every transition is still seen
         cap = max(cfg.window, cfg.recluster_every)  # doubling stops at the window length
@@ -416,11 +417,11 @@ class Learner(Recall, Snapshots):
         self.next_trigger = pend["trigger"] + step
 
     def _install(self, part: Partition, old_labels: np.ndarray,
-                 states: np.ndarray | None = None) -> bool:
+                 states: np.ndarray | None = None, trigger: int = 0) -> bool:
         """Put a partition in effect; True if its level-1 contexts are the previous ones."""
         k = part.models.n_contexts
         table, new, retired, overlap = match_ids(self.tables[0], old_labels, part.labels, k)
-        returned = self._remember(table, new, retired, part, states)
+        returned = self._remember(table, new, retired, part, states, trigger)
         new = [i for i in new if i in set(table.ids.tolist())]
         kept = set(returned)  # recalled in this same re-clustering: it never left
         returned = [i for i in returned if i not in retired]

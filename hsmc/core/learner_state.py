@@ -74,7 +74,8 @@ class Snapshots:
             a[f"window.{k}"] = v
         a["alpha"] = self.alpha
         active = ContextMemory(capacity=len(self.signatures) + 1,
-                               ids=list(self.signatures), sigs=list(self.signatures.values()))
+                               ids=list(self.signatures), sigs=list(self.signatures.values()),
+                               retired_at=[self.frozen.get(i, 0) for i in self.signatures])
         for name, mem in (("memory", self.memory), ("signatures", active)):
             for k, v in mem.state_dict().items():
                 a[f"{name}.{k}"] = v
@@ -147,12 +148,13 @@ class Snapshots:
                                                               "points") if f"window.{k}" in a})
         self.counts = self._window_counts()
         self.alpha = a["alpha"].astype(float)
-        keys = ("ids", "points", "weights", "mass")
+        keys = ("ids", "points", "weights", "mass", "retired_at")  # (retired_at: newer)
         self.memory = ContextMemory(capacity=cfg.memory)
-        self.memory.load_state({k: a[f"memory.{k}"] for k in keys})
+        self.memory.load_state({k: a[f"memory.{k}"] for k in keys if f"memory.{k}" in a})
         active = ContextMemory()
-        active.load_state({k: a[f"signatures.{k}"] for k in keys})
+        active.load_state({k: a[f"signatures.{k}"] for k in keys if f"signatures.{k}" in a})
         self.signatures = dict(zip(active.ids, active.sigs, strict=True))
+        self.frozen = {i: t for i, t in zip(active.ids, active.retired_at, strict=True) if t > 0}
         self.marginal = (a["marginal"].astype(float) if "marginal" in a
                          else np.zeros_like(self.counts))
         self.tables = [IdTable(a[f"level{i}.ids"].astype(np.int64), nxt)

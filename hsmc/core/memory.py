@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Signature", "ContextMemory", "density", "signature", "similarity"]
+__all__ = ["Signature", "ContextMemory", "Taken", "density", "signature", "similarity"]
 
 N_POINTS = 32  # prototypes kept per signature
 LOOSE = 0.4  # least likeness of a young context and a remembered one that choose each other
@@ -60,6 +60,9 @@ def similarity(a: Signature, b: Signature, scale: np.ndarray, width: float) -> f
     return ab / max(np.sqrt(_kernel(a, a, scale, width) * _kernel(b, b, scale, width)), 1e-300)
 
 
+Taken = tuple[int, Signature, int]  # a remembered context: id, signature, when it left
+
+
 @dataclass
 class ContextMemory:
     """Remembered level-1 contexts by public id, oldest first."""
@@ -68,15 +71,25 @@ class ContextMemory:
     threshold: float = 0.6
     ids: list[int] = field(default_factory=list)
     sigs: list[Signature] = field(default_factory=list)
+    retired_at: list[int] = field(default_factory=list)  # transition it left (0: unknown)
 
-    def store(self, cid: int, sig: Signature) -> None:
+    def store(self, cid: int, sig: Signature, at: int = 0) -> None:
         if cid in self.ids:
-            i = self.ids.index(cid)
-            del self.ids[i], self.sigs[i]
+            self._drop(self.ids.index(cid))
         self.ids.append(int(cid))
         self.sigs.append(sig)
+        self.retired_at = [*self._times()[: len(self.ids) - 1], int(at)]
         while len(self.ids) > self.capacity:
-            del self.ids[0], self.sigs[0]
+            self._drop(0)
+
+    def _times(self) -> list[int]:
+        """``retired_at``, one per id (0 where unknown)."""
+        return (self.retired_at + [0] * len(self.ids))[: len(self.ids)]
+
+    def _drop(self, i: int) -> None:
+        times = self._times()
+        del self.ids[i], self.sigs[i], times[i]
+        self.retired_at = times
 
     def recall(self, sig: Signature, scale: np.ndarray, width: float) -> int | None:
         """The remembered id most similar to ``sig`` (removed from memory), if any is
@@ -84,22 +97,24 @@ class ContextMemory:
         found = self.take(sig, scale, width)
         return None if found is None else found[0]
 
-    def take(self, sig: Signature, scale: np.ndarray,
-             width: float) -> tuple[int, Signature] | None:
-        """As :meth:`recall`, with the signature the id was remembered by."""
+    def take(self, sig: Signature, scale: np.ndarray, width: float) -> Taken | None:
+        """As :meth:`recall`, with the signature the id was remembered by and when it
+        left."""
         if not self.ids:
             return None
         sims = [similarity(sig, s, scale, width) for s in self.sigs]
         best = int(np.argmax(sims))
         if sims[best] < self.threshold:
             return None
-        cid, kept = self.ids[best], self.sigs[best]
-        del self.ids[best], self.sigs[best]
-        return cid, kept
+        return self._pop(best)
+
+    def _pop(self, i: int) -> Taken:
+        out = (self.ids[i], self.sigs[i], self._times()[i])
+        self._drop(i)
+        return out
 
     def take_mutual(self, sigs: list[Signature], scale: np.ndarray, width: float,
-                    low: float = LOOSE,
-                    margin: float = MARGIN) -> list[tuple[int, Signature] | None]:
+                    low: float = LOOSE, margin: float = MARGIN) -> list[Taken | None]:
         """For contexts :meth:`take` found nothing for: the remembered id of each that it
         and that id choose each other by far (likeness at least ``low``, and ``margin``
         times that of every other pairing of either), removed from memory; None for the
@@ -122,10 +137,11 @@ class ContextMemory:
                         np.delete(sims[:, m], i).max(initial=0.0))
             if s >= margin * rival and all(i != a and m != b for a, b in picked):
                 picked.append((int(i), int(m)))
+        times = self._times()
         for i, m in picked:
-            out[i] = (self.ids[m], self.sigs[m])
+            out[i] = (self.ids[m], self.sigs[m], times[m])
         for m in sorted((m for _, m in picked), reverse=True):
-            del self.ids[m], self.sigs[m]
+            self._drop(m)
         return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -137,14 +153,19 @@ class ContextMemory:
             pts[i, : len(s.weights)] = s.points
             w[i, : len(s.weights)] = s.weights
         return {"ids": np.array(self.ids, dtype=np.int64), "points": pts, "weights": w,
-                "mass": np.array([x.mass for x in self.sigs], dtype=float)}
+                "mass": np.array([x.mass for x in self.sigs], dtype=float),
+                "retired_at": np.array(self._times(), dtype=float)}
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
         ids = np.asarray(d["ids"], dtype=np.int64)
         pts, w = np.asarray(d["points"], dtype=float), np.asarray(d["weights"], dtype=float)
         mass = np.asarray(d.get("mass", np.zeros(len(ids))), dtype=float)
-        if pts.ndim != 3 or w.shape != pts.shape[:2] or not len(ids) == len(w) == len(mass):
-            raise ValueError("memory: ids, points, weights and mass do not agree in shape")
+        at = np.asarray(d.get("retired_at", np.zeros(len(ids))), dtype=float)
+        if (pts.ndim != 3 or w.shape != pts.shape[:2]
+                or not len(ids) == len(w) == len(mass) == len(at)):
+            raise ValueError("memory: ids, points, weights, mass and retired_at do not agree "
+                             "in shape")
         self.ids = [int(i) for i in ids]
         self.sigs = [Signature(p[wi > 0], wi[wi > 0], float(m))
                      for p, wi, m in zip(pts, w, mass, strict=True)]
+        self.retired_at = [int(t) for t in at]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .memory import Signature, density, signature, similarity
+from .memory import Signature, Taken, density, signature, similarity
 from .recluster import Partition
 from .tracker import IdTable
 
@@ -65,7 +65,7 @@ class Recall:
         return seeds if (seeds >= 0).any() else None
 
     def _remember(self, table: IdTable, new: list[int], retired: list[int],
-                  part: Partition, states: np.ndarray | None) -> list[int]:
+                  part: Partition, states: np.ndarray | None, trigger: int = 0) -> list[int]:
         """Context memory (:mod:`hsmc.core.memory`): retired contexts are stored with their
         last signature; a new context that matches a stored one takes back its id (the
         table is changed in place). Returns the ids that came back. A signature is the
@@ -74,13 +74,23 @@ class Recall:
         over-split partition is not worth recognizing), and a context is compared with
         the remembered ones from the first time it holds ``MIN_RECALLED`` until it holds
         ``MIN_REMEMBERED`` (a returning context's first few hundred transitions can still
-        lie on the states of the phase before it, so its first likeness may be too low)."""
+        lie on the states of the phase before it, so its first likeness may be too low).
+
+        A context found again in data from before it left (a re-split of what the window
+        still held) keeps the signature it was remembered by while that is all its data
+        (``frozen``: its id -> the transition it had left at; ``trigger``: the transition
+        the job's window ends at): that data has been re-read onto the prototypes of
+        later regions (:meth:`_relocate`), and a signature taken from it now drifts from
+        the context it was (the unnamed ``20000:0,2;40000:1,3,4;20000:0,2`` seed 3: the
+        returning wall 2 met its first signature at 0.692, one taken 550 prototype moves
+        later at 0.467)."""
         if not self.config.memory or states is None:
             return []
         for cid in retired:
             sig = self.signatures.pop(cid, None)
+            self.frozen.pop(cid, None)
             if sig is not None and sig.mass >= MIN_REMEMBERED:
-                self.memory.store(cid, sig)
+                self.memory.store(cid, sig, trigger)
         centers = self.protos.centers
         scale, width = self._likeness()
         k, n = part.models.n_contexts, self.config.n_prototypes
@@ -90,6 +100,14 @@ class Recall:
         sigs = {int(cid): signature(occ[:, j], centers)
                 for j, cid in enumerate(table.ids) if occ[:, j].sum() >= MIN_RECALLED}
         back, before = [], self.signatures
+        when = trigger - len(part.labels) + np.arange(len(part.labels))  # each transition's
+        for j, cid in enumerate(table.ids.tolist()):  # a frozen signature stays while all
+            at = self.frozen.get(cid)  # the context holds is from before it left
+            if at is not None:
+                if cid in sigs and cid in before and _before(when[part.labels == j], at):
+                    sigs[cid] = before[cid]
+                else:
+                    del self.frozen[cid]
         looks = []  # (index, id) of the young contexts no remembered one was like enough
         for j, cid in enumerate(table.ids.tolist()):
             if cid not in sigs:
@@ -100,12 +118,14 @@ class Recall:
                 if found is None:
                     looks.append((j, cid))
                 else:
-                    back.append(_give_back(table, j, cid, found, sigs, new, retired))
+                    back.append(self._take_back(table, j, cid, found, sigs, new, retired,
+                                                when[part.labels == j]))
         if looks:  # those that choose a remembered context by far, and it them
             found = self.memory.take_mutual([sigs[c] for _, c in looks], scale, width)
             for (j, cid), got in zip(looks, found, strict=True):
                 if got is not None:
-                    back.append(_give_back(table, j, cid, got, sigs, new, retired))
+                    back.append(self._take_back(table, j, cid, got, sigs, new, retired,
+                                                when[part.labels == j]))
         for cid, sig in list(sigs.items()):  # a fading context keeps its best likeness
             prev = before.get(cid)
             if prev is not None and cid not in back and sig.mass < 0.8 * prev.mass and \
@@ -114,20 +134,41 @@ class Recall:
         self.signatures = sigs
         return back
 
+    def _take_back(self, table: IdTable, j: int, cid: int, found: Taken,
+                   sigs: dict[int, Signature], new: list[int], retired: list[int],
+                   when: np.ndarray) -> int:
+        """:func:`_give_back`; found in data from before it left, the context keeps the
+        signature it was remembered by (``frozen``). Position mode only: with commands,
+        contexts are laws over shared states, their occupancies tell them apart less,
+        and they leave and come back at every job (car seed 4: one context from sample
+        20 500 on), where an old signature kept only moves the churn (ari_top 0.207 ->
+        0.142)."""
+        old = _give_back(table, j, cid, found, sigs, new, retired)
+        if found[2] > 0 and self.config.motor != "command" and _before(when, found[2]):
+            sigs[old] = found[1]
+            self.frozen[old] = int(found[2])
+        return old
+
     def _likeness(self) -> tuple[np.ndarray, float]:
         """Feature scale and kernel width that signatures are compared in (three typical
         sample-to-prototype distances)."""
         return self.protos.scale, 3.0 * max(self.protos.typical, 1e-6)
 
 
-def _give_back(table: IdTable, j: int, cid: int, found: tuple[int, Signature],
+def _before(when: np.ndarray, at: int) -> bool:
+    """Most of a context's window transitions (at transitions ``when``) are from before
+    transition ``at``."""
+    return bool(len(when)) and float(np.median(when)) < at
+
+
+def _give_back(table: IdTable, j: int, cid: int, found: Taken,
                sigs: dict[int, Signature], new: list[int], retired: list[int]) -> int:
     """Context ``j`` of the table (id ``cid``) is the remembered one ``found``: it takes
     back the old id. Seen again for a moment (a few hundred transitions), it keeps the
     likeness it was remembered by until its new data outweighs it: else, leaving again
     before it grows, it would be too light to remember. A kept id that gives way to the
     old one is retired (said so in the events). Returns the old id."""
-    old, kept = found
+    old, kept, _ = found
     table.ids[j] = old
     seen = sigs.pop(cid)
     sigs[old] = seen if seen.mass >= kept.mass else kept
