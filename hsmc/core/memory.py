@@ -73,23 +73,20 @@ class ContextMemory:
     sigs: list[Signature] = field(default_factory=list)
     retired_at: list[int] = field(default_factory=list)  # transition it left (0: unknown)
 
+    def __post_init__(self) -> None:  # one time per id (0 where none was given)
+        self.retired_at = (list(self.retired_at) + [0] * len(self.ids))[: len(self.ids)]
+
     def store(self, cid: int, sig: Signature, at: int = 0) -> None:
         if cid in self.ids:
             self._drop(self.ids.index(cid))
         self.ids.append(int(cid))
         self.sigs.append(sig)
-        self.retired_at = [*self._times()[: len(self.ids) - 1], int(at)]
+        self.retired_at.append(int(at))
         while len(self.ids) > self.capacity:
             self._drop(0)
 
-    def _times(self) -> list[int]:
-        """``retired_at``, one per id (0 where unknown)."""
-        return (self.retired_at + [0] * len(self.ids))[: len(self.ids)]
-
     def _drop(self, i: int) -> None:
-        times = self._times()
-        del self.ids[i], self.sigs[i], times[i]
-        self.retired_at = times
+        del self.ids[i], self.sigs[i], self.retired_at[i]
 
     def recall(self, sig: Signature, scale: np.ndarray, width: float) -> int | None:
         """The remembered id most similar to ``sig`` (removed from memory), if any is
@@ -109,7 +106,7 @@ class ContextMemory:
         return self._pop(best)
 
     def _pop(self, i: int) -> Taken:
-        out = (self.ids[i], self.sigs[i], self._times()[i])
+        out = (self.ids[i], self.sigs[i], self.retired_at[i])
         self._drop(i)
         return out
 
@@ -137,9 +134,8 @@ class ContextMemory:
                         np.delete(sims[:, m], i).max(initial=0.0))
             if s >= margin * rival and all(i != a and m != b for a, b in picked):
                 picked.append((int(i), int(m)))
-        times = self._times()
         for i, m in picked:
-            out[i] = (self.ids[m], self.sigs[m], times[m])
+            out[i] = (self.ids[m], self.sigs[m], self.retired_at[m])
         for m in sorted((m for _, m in picked), reverse=True):
             self._drop(m)
         return out
@@ -154,7 +150,7 @@ class ContextMemory:
             w[i, : len(s.weights)] = s.weights
         return {"ids": np.array(self.ids, dtype=np.int64), "points": pts, "weights": w,
                 "mass": np.array([x.mass for x in self.sigs], dtype=float),
-                "retired_at": np.array(self._times(), dtype=float)}
+                "retired_at": np.array(self.retired_at, dtype=float)}
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
         ids = np.asarray(d["ids"], dtype=np.int64)

@@ -20,6 +20,7 @@ N_POINTS_MAX = 4096  # points per stored context signature
 MAX_EVENTS = 100_000
 MAX_COUNT = 2**62
 MAX_FLOAT = 1e100  # no learned quantity comes near; squares of it still fit a float
+NEWER_MEMORY_KEYS = {"retired_at"}  # memory arrays older snapshots lack (0: unknown)
 
 
 def _memory_keys() -> set[str]:
@@ -233,6 +234,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         w = _arr(state, f"{name}.weights", "f", 2, (m, pts.shape[1]))
         _range(f"{name}.weights", w, 0, float(MAX_COUNT))
         for extra in _memory_keys() - {"ids", "points", "weights"}:  # e.g. mass: per row
+            if extra in NEWER_MEMORY_KEYS and f"{name}.{extra}" not in state:
+                continue  # a snapshot from before it: loaded with its default
             _range(f"{name}.{extra}", _arr(state, f"{name}.{extra}", "f", 1, (m,)), 0,
                    float(MAX_COUNT))
         _range(f"{name}.ids", ids, 0, max(int(next_ids[0]), 1))

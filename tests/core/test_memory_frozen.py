@@ -57,3 +57,20 @@ def test_a_context_found_again_in_old_data_keeps_its_signature(monkeypatch):
     monkeypatch.undo()
     before, after = _wall2_id(monkeypatch, freeze=False)
     assert before != after, (before, after)
+
+
+def test_a_snapshot_from_before_the_retirement_times_still_loads():
+    from hsmc.sim.wall import WallWorld as World
+
+    cfg = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
+                      phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
+    c = World(cfg, seed=0).step(30000)
+    lr = Learner(window=10000, recluster_every=3000)
+    for i in range(0, 30000, 100):
+        lr.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100])
+    state = lr.state_dict()
+    assert len(state["memory.ids"]) and (state["memory.retired_at"] > 0).all()
+    older = {k: v for k, v in state.items() if not k.endswith(".retired_at")}
+    again = Learner.from_state(older)  # the previous version's snapshot: no times
+    assert again.memory.ids == lr.memory.ids and again.memory.retired_at == [0, 0]
+    assert not again.frozen
