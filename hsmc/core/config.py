@@ -112,9 +112,15 @@ class LearnerConfig:
     apply_delay: int = _spec(2000, "transitions between a trigger and its partition taking "
                              "effect", Interval(Integral, 0, None))
     min_apply_delay: int = _spec(0, "floor on that delay early in a stream, where it is "
-                                 "n_transitions // 4 (at most apply_delay): time for the job "
+                                 "early_apply_share of the transitions so far (at most "
+                                 "apply_delay), and on the sooner delays: time for the job "
                                  "of a real-time stream, e.g. 1000 at 1 kHz (later partitions "
                                  "early on; README, Speed)", Interval(Integral, 0, None))
+    early_apply_share: float = _spec(0.0625, "early in a stream a job takes effect this "
+                                     "share of the transitions so far after its trigger "
+                                     "(at most apply_delay, at least min_apply_delay): the "
+                                     "anytime partitions (README, open world)",
+                                     Interval(Real, 0, 1, closed="right"))
     k: int | None = _spec(None, "fixed number of level-1 contexts (null: chosen automatically)",
                           None, Interval(Integral, 1, None))
     k_max: int = _spec(16, "largest number of level-1 contexts considered",

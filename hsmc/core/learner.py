@@ -353,8 +353,9 @@ class Learner(Recall, Snapshots):
         seeds = self._memory_seeds(states, recent) if not steady else None
         future = self._submit(states, k_hint, prev_models, nbrs, recent, steady, seeds, motor,
                               narrow)
-        cfg = self.config  # early: a quarter of the stream, floored, at most apply_delay
-        delay = min(cfg.apply_delay, max(self.n_transitions // 4, 1, cfg.min_apply_delay))
+        cfg = self.config  # early: a share of the stream, floored, at most apply_delay
+        early = int(self.n_transitions * cfg.early_apply_share)
+        delay = min(cfg.apply_delay, max(early, 1, cfg.min_apply_delay))
         if recent is not None and cfg.change_apply_delay is not None:  # a detected change:
             delay = min(delay, max(cfg.change_apply_delay, cfg.min_apply_delay))  # sooner
         if fast:  # a remembered context is back: sooner still

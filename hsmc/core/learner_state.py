@@ -29,6 +29,9 @@ from .window import TransitionWindow
 __all__ = ["Snapshots", "FORMAT"]
 
 FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it
+# config fields added since that format, with the value a snapshot without them ran with
+# (not today's default): a resumed run goes on as the saved one would have
+FORMER = {"early_apply_share": 0.25}
 
 
 def _config_of(meta: dict[str, Any]) -> LearnerConfig:
@@ -36,7 +39,7 @@ def _config_of(meta: dict[str, Any]) -> LearnerConfig:
         got = meta.get("format") if isinstance(meta, dict) else None
         raise ValueError(f"not an hsmc snapshot (format {got!r})")
     try:
-        return LearnerConfig(**meta["config"])
+        return LearnerConfig(**{**FORMER, **meta["config"]})
     except (TypeError, KeyError) as exc:
         raise ValueError(f"snapshot config: {exc}") from None
 

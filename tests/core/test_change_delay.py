@@ -28,7 +28,10 @@ def _latency(seed: int, **options) -> int:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_new_walls_get_contexts_sooner(seed):
-    # measured (seeds 0-3): 6 500 6 000 6 500 6 000 against 8 500 8 000 8 000 8 500
-    fast = _latency(seed)
-    slow = _latency(seed, change_apply_delay=None)  # a change's job waits apply_delay
+    # measured (seeds 0-3): 6 500 6 000 6 500 6 000 against 8 500 8 000 8 000 8 500.
+    # A quarter of the stream as the early delay (the former early_apply_share): with a
+    # sixteenth, the change's job at ~9 500 transitions is due in 593 anyway
+    early = {"early_apply_share": 0.25}
+    fast = _latency(seed, **early)
+    slow = _latency(seed, change_apply_delay=None, **early)  # waits apply_delay
     assert fast <= slow - 1000 and fast <= 7000, (fast, slow)

@@ -65,7 +65,7 @@ def test_a_snapshot_from_before_the_retirement_times_still_loads():
     cfg = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
                       phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
     c = World(cfg, seed=0).step(30000)
-    lr = Learner(window=10000, recluster_every=3000)
+    lr = Learner(window=10000, recluster_every=3000, early_apply_share=0.25)  # as measured
     for i in range(0, 30000, 100):
         lr.learn_many(c.motor[i:i + 100], c.sensor[i:i + 100])
     state = lr.state_dict()

@@ -11,7 +11,8 @@ from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim.wall import WallWorld, WorldConfig, parse_phases
 
 # 80 prototypes: three walls fit, five need more at the warm-up's spacing
-SMALL = dict(window=6000, recluster_every=3000, first_recluster=1000, n_prototypes=80)
+SMALL = dict(window=6000, recluster_every=3000, first_recluster=1000, n_prototypes=80,
+             early_apply_share=0.25)  # the timings these tests were measured with
 APPEAR = "6000:0,1,2;14000:0-4"
 RETURN = "6000:0,1;10000:2,3;8000:0,1"
 

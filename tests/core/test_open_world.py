@@ -68,7 +68,7 @@ def test_without_the_detector_nothing_is_detected(changing):
     assert "change_detected" not in kinds and "new_states" not in kinds
 
 
-@pytest.mark.parametrize("cut", [8600, 9100])
+@pytest.mark.parametrize("cut", [8600, 10800])
 def test_resume_through_growth_and_a_pending_change(changing, cut):
     ref = Learner()
     a = feed(ref, changing, batch=100)
@@ -138,7 +138,7 @@ def test_resume_with_remembered_contexts():
     cfg = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
                       phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
     c = WallWorld(cfg, seed=0).step(34000)
-    lr = Learner(window=10000, recluster_every=3000)
+    lr = Learner(**SMALL)
     feed(lr, c, stop=30000)
     assert lr.memory.ids  # walls 0 and 1 left the window and are remembered
     again = Learner.from_snapshot(lr.snapshot())
@@ -152,7 +152,8 @@ def test_resume_with_remembered_contexts():
 def test_a_change_job_takes_effect_after_its_own_delay(changing):
     """A re-clustering that a detected change triggered takes effect change_apply_delay
     transitions after its trigger, a scheduled one apply_delay after (early in a stream
-    both are at most a quarter of the stream so far), both at fixed transition counts."""
+    both are at most early_apply_share of the stream so far), both at fixed transition
+    counts."""
     lr = Learner(change_apply_delay=700)
     delays, seen = {}, None
     for i in range(0, len(changing), 100):
@@ -162,16 +163,21 @@ def test_a_change_job_takes_effect_after_its_own_delay(changing):
             seen = pend["trigger"]
             delays[seen] = (pend["recent"] is not None, pend["apply_at"] - seen)
     full = lr.config.apply_delay
+
+    def early(t: int) -> int:
+        return int(t * lr.config.early_apply_share)
+
     change = [(t, d) for t, (is_change, d) in delays.items() if is_change]
     scheduled = [(t, d) for t, (is_change, d) in delays.items() if not is_change]
-    assert len(change) >= 3 and all(d == min(700, t // 4) for t, d in change)
-    assert any(d == 700 < min(full, t // 4) for t, d in change)  # without it: apply_delay
-    assert scheduled and all(d == min(full, t // 4) for t, d in scheduled)
+    assert len(change) >= 3 and all(d == min(700, early(t)) for t, d in change)
+    assert any(d == 700 < min(full, early(t)) for t, d in change)  # without it: apply_delay
+    assert scheduled and all(d == min(full, early(t)) for t, d in scheduled)
 
 
 RETURN = WorldConfig(distances=(1.0, 1.5, 2.0, 2.5),
                      phases=parse_phases("12000:0,1;16000:2,3;12000:0,1"))
-SMALL = dict(window=10000, recluster_every=3000)  # walls 0, 1 leave the window in phase 2
+SMALL = dict(window=10000, recluster_every=3000,  # walls 0, 1 leave the window in phase 2
+             early_apply_share=0.25)  # the timings these tests were measured with
 # The memory's mechanisms on their own, with the flat switch weights: with the succession
 # matrix (the default) this world's change detector fires 600 samples before the return
 # and the return falls into that change's scheduled job, so the recall path below is not
