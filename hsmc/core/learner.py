@@ -288,8 +288,7 @@ class Learner(Recall, Snapshots):
         later (at a fixed transition count, so batching cannot move it) and resets the
         re-clustering interval: the world no longer looks like the contexts in effect."""
         cfg = self.config
-        if (self.partition is None or self.pending or self.change_at >= 0
-                or not cfg.change_threshold or not len(lp)):
+        if not self.watching or not len(lp):
             return  # nothing to watch, or a change is already waiting for its re-clustering
         level, hit = cusum(self.cusum, lp, self.expect, cfg.change_slack, cfg.change_threshold)
         if hit < 0:
@@ -304,6 +303,14 @@ class Learner(Recall, Snapshots):
             self.recall_at = at + cfg.recall_delay  # a remembered context may be back
         self._events.append({"kind": CHANGE_DETECTED, "sample": self.n_samples,
                              "transition": at, "recluster_at": self.next_trigger})
+
+    @property
+    def watching(self) -> bool:
+        """Whether the change detector reads the next transitions: there is a partition to
+        be surprised by, no job is pending and no detected change waits for its job (the
+        service's grouping of messages relies on this too, :mod:`hsmc.service.coalesce`)."""
+        return (self.partition is not None and not self.pending and self.change_at < 0
+                and bool(self.config.change_threshold))
 
     def _contexts_of(self, local: np.ndarray) -> np.ndarray:
         out = np.empty((len(local), self.n_levels), dtype=np.int64)

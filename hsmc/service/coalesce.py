@@ -65,13 +65,16 @@ def _change_soonest(learner: Any) -> int:
     """The soonest transition count at which the job of a change not yet detected can
     take effect: the detection is at least one transition on, its job (or the look at
     the memory that can trigger one) at least ``min(change_delay, recall_delay)`` later,
-    and it applies at least one transition after that. The detector does not watch
-    while a job is pending or a change already waits for its job (those are bounded by
-    ``apply_at`` and ``earliest_trigger``)."""
-    cfg = getattr(learner, "config", None)
-    if (cfg is None or not getattr(cfg, "change_threshold", 0) or learner.pending
-            or getattr(learner, "change_at", -1) >= 0):
+    and it applies at least one transition after that. While the detector does not watch
+    (``Learner.watching``: e.g. a job is pending or a change already waits for its job,
+    bounded by ``apply_at`` and ``earliest_trigger``) there is none. A learner that does
+    not say whether it watches gets 0: it is never grouped."""
+    watching = getattr(learner, "watching", None)
+    if watching is None:
+        return 0
+    if not watching:
         return 2**62
+    cfg = learner.config
     delays = [cfg.change_delay] + ([cfg.recall_delay] if cfg.recall_delay else [])
     return learner.n_transitions + 1 + min(delays) + 1
 

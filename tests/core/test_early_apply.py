@@ -1,6 +1,7 @@
 """Early in a stream a job takes effect ``early_apply_share`` of the transitions so far
 after its trigger (a sixteenth by default, a quarter before): the anytime partitions,
-fitted to more of the data, reach the samples sooner. Old snapshots keep the quarter."""
+fitted to more of the data, reach the samples sooner. Old snapshots keep the quarter (and
+the whole k search: config fields added since the snapshot format keep their old values)."""
 
 import numpy as np
 import pytest
@@ -56,3 +57,10 @@ def test_a_snapshot_without_the_share_resumes_with_a_quarter():
 def test_a_share_outside_zero_to_one_is_refused(bad):
     with pytest.raises(ValueError, match="early_apply_share"):
         LearnerConfig(early_apply_share=bad)
+
+
+def test_a_snapshot_from_before_narrow_searches_resumes_with_the_whole_search():
+    *_, lr = _run(0)
+    state = lr.state_dict()
+    del state["meta"]["config"]["narrow_search"]
+    assert Learner.from_state(state).config.narrow_search is False
