@@ -82,3 +82,18 @@ def test_nearest_gives_the_bits_of_the_undoubled_formula():
         ref = np.argmin(sq[None, :] - 2.0 * (x @ c.T), axis=1)
         np.testing.assert_array_equal(nearest(x, c, sq), ref)
         assert not (nearest(x, c, sq) == len(c) - 1).any()  # a tie goes to the first
+
+
+def test_many_samples_are_classified_in_chunks_with_the_same_result():
+    """A window re-read (tens of thousands of samples) goes through fixed chunks of rows:
+    every chunk, the last partial one included, gives the brute-force nearest center."""
+    from hsmc.core.prototypes import CHUNK
+
+    rng = np.random.default_rng(3)
+    n = 2 * CHUNK + 17  # two whole chunks and a partial one
+    x, c = rng.normal(size=(n, 2)) * 3, rng.normal(size=(25, 2))
+    brute = ((x[:, None, :] - c[None, :, :]) ** 2).sum(-1).argmin(1)
+    got = nearest(x, c)
+    assert len(got) == n
+    np.testing.assert_array_equal(got, brute)
+    np.testing.assert_array_equal(nearest(x[: CHUNK + 1], c), brute[: CHUNK + 1])
