@@ -210,6 +210,10 @@ class LearnerConfig:
     steady_refit: bool = _spec(True, "while the world is unchanged (no change detected, the "
                                "last partition held, the window full) a re-clustering only "
                                "re-fits the contexts in effect", _Bool())
+    switch_landing: float = _spec(0.0, "share of where a switch lands that the state left "
+                                  "decides (one chain's row restricted to the new context; "
+                                  "the rest by its occupancy; 0: by occupancy alone)",
+                                  Interval(Real, 0, 1))
     motor: str = _spec("position", "what the motor channel is: 'position' (the sensor is a "
                        "function of it, the paper's wall) or 'command' (a velocity or torque: "
                        "contexts are laws of how sensor states follow from state and command)",

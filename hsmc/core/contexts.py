@@ -25,7 +25,7 @@ states: P(s' | s, u, c). The sequence's states are rows; what a transition lands
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -39,8 +39,9 @@ from .em_kernels import (
     posterior_step,
 )
 from .em_work import EMWork
+from .landing import landing_factor, occupancy
 from .recursion import backward, filter_chain, forward, forward_mixes
-from .succession import follow_pair, jump_route, posterior_routed, succession, together
+from .succession import JUMP, follow_pair, jump_route, posterior_routed, succession, together
 
 __all__ = ["ContextModels", "fit_models", "estimate_models", "loo_factors", "posteriors",
            "smooth"]
@@ -62,6 +63,8 @@ class ContextModels:
     commands: int = 1
     follow: np.ndarray | None = None  # (k, k), rows sum to 1
     near: np.ndarray | None = None  # (P, m) state indices, with follow
+    landing: np.ndarray | None = None  # (R, P) one chain's rows: where a switch lands
+    landing_mix: float = 0.0  # the share of a switch's landing the state left decides
 
     @property
     def n_contexts(self) -> int:
@@ -77,9 +80,20 @@ class ContextModels:
         dest = _dest(cur, self.commands)
         stay = (1.0 - self.switch) * self.trans[prev, dest]
         if self.follow is not None:
-            return stay, self.switch * self.entry[dest]
-        sw = self.switch * self.weights * self.entry[dest]
+            sw = self.switch * self.entry[dest]
+        else:
+            sw = self.switch * self.weights * self.entry[dest]
+        if self.landing is not None and self.landing_mix > 0:
+            jumps = (jump_route(prev, dest, self.near, self.commands) == JUMP
+                     if self.near is not None else None)
+            sw = sw * landing_factor(self.landing, self.landing_z, prev, dest,
+                                     self.landing_mix, jumps)
         return stay, sw
+
+    @cached_property
+    def landing_z(self) -> np.ndarray:
+        """(R, k) each landing row's mass on each context's states (its entry)."""
+        return self.landing @ self.entry
 
     def routes(self, prev: np.ndarray, cur: np.ndarray):
         """Where each transition's switch lands, for the recursions: ``(follows, route)``,
@@ -99,6 +113,20 @@ class ContextModels:
 
 def _dest(cur: np.ndarray, commands: int) -> np.ndarray:
     return cur // commands if commands > 1 else cur
+
+
+def landing_rows(index: EMIndex, trans_prior: float, entry_prior: float) -> np.ndarray:
+    """(R, P) one chain's rows of these transitions (one context, the learner's priors
+    and neighbours' back-off), built once per index: where a switch lands from each row."""
+    if index.landing is None:
+        ones = np.ones((len(index.cur), 1))
+        m = estimate_models(index.prev, index.cur * index.commands if index.commands > 1
+                            else index.cur, ones, ones, index.n_states, switch=0.1,
+                            weights=np.ones(1), trans_prior=trans_prior,
+                            entry_prior=entry_prior, neighbours=index.neighbours,
+                            commands=index.commands, index=index)
+        index.landing = np.ascontiguousarray(m.trans[:, :, 0])
+    return index.landing
 
 
 def _counts(prev, cur, stay_resp, occ_resp, p, commands=1):
@@ -235,6 +263,8 @@ class EMIndex:
         self.glob = glob / glob.sum()
         self.n_states = n_states
         self.commands = commands
+        self.neighbours = neighbours
+        self.landing: np.ndarray | None = None  # (R, P), see landing_rows
         self.nb = neighbour_matrix(neighbours, n_states)
         self.pair_cell = np.zeros(self.n_pairs, dtype=np.int64)  # flat (prev, cur) cell
         self.pair_cell[self.pair] = self.prev * n_states + self.cur
@@ -388,6 +418,7 @@ def fit_models(
     compiled: bool = True,
     follow_mix: float | None = None,
     work: EMWork | None = None,
+    landing_mix: float = 0.0,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -401,7 +432,9 @@ def fit_models(
     co-occurrence (:func:`together`), mixed with the flat weights by this share; None:
     the flat model. ``work``: the compiled iterations' arrays for ``k`` contexts
     (:class:`hsmc.core.em_work.EMWork`, e.g. leased from a job's pool; the returned
-    posteriors are then its ``gamma``); None: new ones for this fit.
+    posteriors are then its ``gamma``); None: new ones for this fit. ``landing_mix``: the
+    share of a switch's landing at a jump that one chain's row from the state left decides
+    (:func:`landing_factor`, ``LearnerConfig.switch_landing``); 0: by occupancy alone.
     """
     k = int(labels.max()) + 1
     resp = np.zeros((len(cur), k))
@@ -420,6 +453,8 @@ def fit_models(
     fast = compiled and COMPILED and len(cur) > 0
     if fast and work is None:  # every iteration writes the same arrays
         work = EMWork(index, k)
+    land = (landing_rows(index, trans_prior, entry_prior)
+            if landing_mix > 0 and len(cur) > 0 else None)
     follow = route = None
     if follow_mix is not None and neighbours is not None and len(cur) > 0:
         route = (index.route if index.route is not None
@@ -431,6 +466,10 @@ def fit_models(
             weights=weights if follow is None else None,
             index=index, compiled=compiled, work=work, **priors,
         )
+        if land is not None:  # a switch lands where the state left says, in part
+            ent = _entry(occupancy(index.cur, occ, n_states), index.glob, entry_prior)
+            jumps = None if index.route is None else index.route == JUMP
+            sw *= landing_factor(land, land @ ent, index.prev, index.cur, landing_mix, jumps)
         if follow is not None:  # the same steps, with the succession matrix
             routes = (follow_pair(weights, follow), route)
             if fast:  # the posterior step reads the forward pass's switch mixes
@@ -464,7 +503,11 @@ def fit_models(
         neighbours=neighbours, commands=commands, index=index, compiled=compiled,
         follow=follow, work=work, **priors
     )
+    if land is not None:
+        models = replace(models, landing=land, landing_mix=float(landing_mix),
+                         near=neighbours if models.near is None else models.near)
     return models, occ, ll
+
 
 
 def load_kernels() -> None:

@@ -16,7 +16,7 @@ import numpy as np
 from .config import LearnerConfig
 from .contexts import ContextModels, EMIndex, fit_models
 from .em_work import EMWork, WorkPool
-from .recursion import filter_chain
+from .recursion import filter_chain, forward
 from .succession import jump_route
 
 __all__ = ["Scorer", "dense", "fit_labels", "folds", "not_worse"]
@@ -37,7 +37,8 @@ def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int |
     (``work``: the fit's arrays, see :func:`hsmc.core.contexts.fit_models`)."""
     return fit_models(prev, cur, labels, n_states, n_iter=n_iter or p.em_iter,
                       trans_prior=p.row_prior, entry_prior=p.entry_prior, neighbours=nbrs,
-                      commands=p.commands, index=index, follow_mix=p.follow_mix, work=work)
+                      commands=p.commands, index=index, follow_mix=p.follow_mix, work=work,
+                      landing_mix=p.switch_landing if p.commands == 1 else 0.0)
 
 
 def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -66,6 +67,12 @@ def _spans_loglik(models: ContextModels, prev, dest, spans, route) -> np.ndarray
     k = models.n_contexts
     x0 = np.full(k, 1.0 / k)
     routed = models.follow is not None
+    if models.landing is not None:  # the switch's landing depends on the state left
+        rows = dest * models.commands  # factors() reads the row-level index back to dest
+        out = [forward(*models.factors(prev[a:b], rows[a:b]), x0,
+                       (models.follows, route[a:b]) if routed else None)[1]
+               for a, b in spans]
+        return np.concatenate(out) if out else np.zeros(0)
     out = [filter_chain(models.trans, models.entry, models.weights, models.switch,
                         prev[a:b], dest[a:b], x0,
                         routes=(models.follows, route[a:b]) if routed else None)[1]

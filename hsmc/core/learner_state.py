@@ -93,6 +93,8 @@ class Snapshots:
                       "part.labels": p.labels})
             if m.follow is not None:
                 a["part.follow"], a["part.near"] = m.follow, m.near
+            if m.landing is not None:
+                a["part.landing"] = m.landing
             for i, g in enumerate(p.level_maps):
                 a[f"part.map{i}"] = g
             if p.embedding is not None:
@@ -167,7 +169,8 @@ class Snapshots:
         if pm is not None:
             models = ContextModels(a["part.trans"], a["part.entry"], a["part.weights"],
                                    pm["switch"], cfg.commands, a.get("part.follow"),
-                                   a.get("part.near"))
+                                   a.get("part.near"), a.get("part.landing"),
+                                   cfg.switch_landing if "part.landing" in a else 0.0)
             emb = None
             if "part.emb.values" in a:
                 emb = Embedding(a["part.emb.values"], a["part.emb.vectors"],

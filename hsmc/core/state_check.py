@@ -265,6 +265,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
         if "part.follow" in state:  # older snapshots and follow_mix null: none
             _prob("part.follow", _arr(state, "part.follow", "f", 2, (k, k)), 1)
             _range("part.near", _arr(state, "part.near", "i", 2, (n, None)), 0, n)
+        if "part.landing" in state:  # older snapshots and switch_landing 0: none
+            _prob("part.landing", _arr(state, "part.landing", "f", 2, (r, n)), 1)
         if len(alpha) != k:
             _fail("alpha", f"{len(alpha)} entries for {k} contexts")
         if len(level_ids[0]) != k:

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .contexts import ContextModels
-from .recursion import filter_chain
+from .recursion import filter_chain, forward
 
 __all__ = ["track", "remap_posterior", "IdTable", "match_ids", "local_index"]
 
@@ -40,6 +40,10 @@ def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.nd
     filtering ``models.factors(prev, cur)``; ``compiled=False`` is the numpy reference.
     With commands a row ``cur`` lands in state ``cur // commands``, as in ``factors``."""
     dest = cur // models.commands if models.commands > 1 else cur
+    if models.landing is not None:  # the switch's landing depends on the state left
+        post, logz = forward(*models.factors(prev, cur), alpha, models.routes(prev, cur))
+        last = post[-1] if len(post) else alpha
+        return post, logz / np.log(2.0), last
     post, logz = filter_chain(models.trans, models.entry, models.weights, models.switch,
                               prev, dest, alpha, compiled, models.routes(prev, cur))
     last = post[-1] if len(post) else alpha
