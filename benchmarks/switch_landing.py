@@ -28,30 +28,23 @@ import numpy as np
 from hsmc import Learner
 from hsmc.core.contexts import ContextModels, posteriors
 from hsmc.core.heldout import Scorer, dense, fit_labels
+from hsmc.core.learner import InlineExecutor
 from hsmc.core.recursion import forward
 from hsmc.sim import make_world
 
 __all__ = ["main"]
 
 
-class _Capture:
-    """An inline executor that keeps every job's arguments."""
+class _Capture(InlineExecutor):
+    """The learner's inline executor, keeping every job's arguments and partition."""
 
     def __init__(self) -> None:
         self.jobs: list[tuple[tuple, object]] = []
 
     def submit(self, fn, *args, **kw):
-        out = fn(*args, **kw)
-        self.jobs.append((args, out))
-        return _Done(out)
-
-
-class _Done:
-    def __init__(self, value) -> None:
-        self.value = value
-
-    def result(self, timeout=None):
-        return self.value
+        done = super().submit(fn, *args, **kw)
+        self.jobs.append((args, done.result()))
+        return done
 
 
 def _spans(models: ContextModels, sc: Scorer, prev, cur, row, lam: float | None):

@@ -74,9 +74,13 @@ class ContextModels:
     def n_states(self) -> int:
         return self.trans.shape[1]
 
-    def factors(self, prev: np.ndarray, cur: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def factors(self, prev: np.ndarray, cur: np.ndarray,
+                route: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Stay and switch likelihood factors (T, k) of the transitions prev -> cur (with
-        ``follow``, the switch factor leaves where it lands to that matrix)."""
+        ``follow``, the switch factor leaves where it lands to that matrix; with
+        ``landing``, a switch at a jump lands partly by the state left). ``route``: the
+        transitions' jump routes when the caller has them (:meth:`routes`), else they
+        are found from ``near``."""
         dest = _dest(cur, self.commands)
         stay = (1.0 - self.switch) * self.trans[prev, dest]
         if self.follow is not None:
@@ -84,10 +88,10 @@ class ContextModels:
         else:
             sw = self.switch * self.weights * self.entry[dest]
         if self.landing is not None and self.landing_mix > 0:
-            jumps = (jump_route(prev, dest, self.near, self.commands) == JUMP
-                     if self.near is not None else None)
+            if route is None:
+                route = jump_route(prev, dest, self.near, self.commands)
             sw = sw * landing_factor(self.landing, self.landing_z, prev, dest,
-                                     self.landing_mix, jumps)
+                                     self.landing_mix, route == JUMP)
         return stay, sw
 
     @cached_property
@@ -132,7 +136,7 @@ def landing_rows(index: EMIndex, trans_prior: float, entry_prior: float) -> np.n
 def _counts(prev, cur, stay_resp, occ_resp, p, commands=1):
     k = stay_resp.shape[1]
     r = p * commands
-    occ = np.stack([np.bincount(cur, occ_resp[:, c], minlength=p) for c in range(k)], axis=1)
+    occ = occupancy(cur, occ_resp, p)
     flat = prev * p + cur
     counts = np.stack(
         [np.bincount(flat, stay_resp[:, c], minlength=r * p) for c in range(k)], axis=1
@@ -453,8 +457,8 @@ def fit_models(
     fast = compiled and COMPILED and len(cur) > 0
     if fast and work is None:  # every iteration writes the same arrays
         work = EMWork(index, k)
-    land = (landing_rows(index, trans_prior, entry_prior)
-            if landing_mix > 0 and len(cur) > 0 else None)
+    land = (landing_rows(index, trans_prior, entry_prior)  # needs neighbours: jumps
+            if landing_mix > 0 and len(cur) > 0 and index.route is not None else None)
     follow = route = None
     if follow_mix is not None and neighbours is not None and len(cur) > 0:
         route = (index.route if index.route is not None
@@ -468,8 +472,8 @@ def fit_models(
         )
         if land is not None:  # a switch lands where the state left says, in part
             ent = _entry(occupancy(index.cur, occ, n_states), index.glob, entry_prior)
-            jumps = None if index.route is None else index.route == JUMP
-            sw *= landing_factor(land, land @ ent, index.prev, index.cur, landing_mix, jumps)
+            sw *= landing_factor(land, land @ ent, index.prev, index.cur, landing_mix,
+                                 index.route == JUMP)
         if follow is not None:  # the same steps, with the succession matrix
             routes = (follow_pair(weights, follow), route)
             if fast:  # the posterior step reads the forward pass's switch mixes
@@ -507,7 +511,6 @@ def fit_models(
         models = replace(models, landing=land, landing_mix=float(landing_mix),
                          near=neighbours if models.near is None else models.near)
     return models, occ, ll
-
 
 
 def load_kernels() -> None:

@@ -69,7 +69,8 @@ def _spans_loglik(models: ContextModels, prev, dest, spans, route) -> np.ndarray
     routed = models.follow is not None
     if models.landing is not None:  # the switch's landing depends on the state left
         rows = dest * models.commands  # factors() reads the row-level index back to dest
-        out = [forward(*models.factors(prev[a:b], rows[a:b]), x0,
+        out = [forward(*models.factors(prev[a:b], rows[a:b],
+                                       None if route is None else route[a:b]), x0,
                        (models.follows, route[a:b]) if routed else None)[1]
                for a, b in spans]
         return np.concatenate(out) if out else np.zeros(0)

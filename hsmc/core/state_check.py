@@ -267,6 +267,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
             _range("part.near", _arr(state, "part.near", "i", 2, (n, None)), 0, n)
         if "part.landing" in state:  # older snapshots and switch_landing 0: none
             _prob("part.landing", _arr(state, "part.landing", "f", 2, (r, n)), 1)
+            if "part.near" not in state:  # the jumps it lands at are told by the neighbours
+                _fail("part.landing", "a switch landing without part.near")
         if len(alpha) != k:
             _fail("alpha", f"{len(alpha)} entries for {k} contexts")
         if len(level_ids[0]) != k:

@@ -41,7 +41,9 @@ def track(models: ContextModels, alpha: np.ndarray, prev: np.ndarray, cur: np.nd
     With commands a row ``cur`` lands in state ``cur // commands``, as in ``factors``."""
     dest = cur // models.commands if models.commands > 1 else cur
     if models.landing is not None:  # the switch's landing depends on the state left
-        post, logz = forward(*models.factors(prev, cur), alpha, models.routes(prev, cur))
+        routes = models.routes(prev, cur)  # one jump route, for the factors and filter
+        post, logz = forward(*models.factors(prev, cur, None if routes is None else routes[1]),
+                             alpha, routes)
         last = post[-1] if len(post) else alpha
         return post, logz / np.log(2.0), last
     post, logz = filter_chain(models.trans, models.entry, models.weights, models.switch,
