@@ -11,7 +11,8 @@ import numpy as np
 
 from .metrics import adjusted_rand
 
-__all__ = ["ari_curve", "largest_share", "detection_latency", "id_recall", "first_seen"]
+__all__ = ["ari_curve", "largest_share", "detection_latency", "confirmed_latency",
+           "id_recall", "first_seen"]
 
 
 def ari_curve(truth: np.ndarray, labels: np.ndarray, block: int = 2000) -> list[float]:
@@ -39,40 +40,76 @@ def first_seen(truth: np.ndarray) -> dict[int, int]:
     return {int(v): int(f) for v, f in zip(vals, first, strict=True) if v >= 0}
 
 
-def _owns(truth, labels, c, lo, hi, purity=0.8):
-    """Does configuration c have a context of its own in samples [lo, hi)? Its most
-    frequent context there holds >= ``purity`` of its samples, and that context is the
-    most frequent one of no other configuration."""
+def _owner(truth, labels, c, lo, hi, purity=0.8) -> int | None:
+    """The context configuration c has of its own in samples [lo, hi), or None: its most
+    frequent context there holds >= ``purity`` of its (at least 50) samples, and that
+    context is the most frequent one of no other configuration."""
     t, lab = truth[lo:hi], labels[lo:hi]
     mine = lab[t == c]
     if len(mine) < 50 or (mine < 0).all():
-        return False
+        return None
     ids, n = np.unique(mine, return_counts=True)
     best = ids[np.argmax(n)]
     if best < 0 or n.max() < purity * len(mine):
-        return False
+        return None
     for o in np.unique(t):
         if o == c or o < 0:
             continue
         other = lab[t == o]
         oi, on = np.unique(other, return_counts=True)
         if len(other) and oi[np.argmax(on)] == best:
-            return False
-    return True
+            return None
+    return int(best)
 
 
 def detection_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
                       step: int = 500, span: int = 2000) -> dict[int, int | None]:
     """For each configuration first appearing at or after sample ``start``: samples from
+    its first appearance until the onset of a context of its own, checked every ``step``
+    samples; None if never.
+
+    The onset is the first checked sample t from which the configuration owns a context
+    (see :func:`_owner`) over [t, t + span) and still owns one over [t + span, t + 2 span)
+    (the same one or, when a later partition renamed it, another). The window looks
+    forward from t, so a labelling that becomes right at sample t0 + L reads L to within
+    a step; a trailing window (:func:`confirmed_latency`) reads the end of its own span
+    instead, up to 0.8 span later. The second span rejects a context held only briefly,
+    such as a few samples that happen to share a context early on."""
+    out: dict[int, int | None] = {}
+    for c, t0 in first_seen(truth).items():
+        if t0 < start:
+            continue
+        out[c] = None
+        for t in range(t0, len(truth), step):
+            if (_owner(truth, labels, c, t, t + span) is not None
+                    and _still_owns(truth, labels, c, t + span, t + 2 * span)):
+                out[c] = t - t0
+                break
+    return out
+
+
+def _still_owns(truth, labels, c, lo, hi) -> bool:
+    """Does c own a context over [lo, hi)? True when c has too few samples there to
+    tell (the stream or its phase ends)."""
+    if (truth[lo:hi] == c).sum() < 50:
+        return True
+    return _owner(truth, labels, c, lo, hi) is not None
+
+
+def confirmed_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
+                      step: int = 500, span: int = 2000) -> dict[int, int | None]:
+    """For each configuration first appearing at or after sample ``start``: samples from
     its first appearance until, over a trailing span of ``span`` samples, it has a context
-    of its own (see :func:`_owns`), checked every ``step`` samples; None if never."""
+    of its own, checked every ``step`` samples; None if never. This is when a look back
+    over ``span`` samples confirms the context, so it lags the onset
+    (:func:`detection_latency`) by most of a span."""
     out: dict[int, int | None] = {}
     for c, t0 in first_seen(truth).items():
         if t0 < start:
             continue
         out[c] = None
         for end in range(t0 + step, len(truth) + 1, step):
-            if _owns(truth, labels, c, max(t0, end - span), end):
+            if _owner(truth, labels, c, max(t0, end - span), end) is not None:
                 out[c] = end - t0
                 break
     return out

@@ -15,7 +15,7 @@ APPEAR = "8000:0,1,2;12000:0-4"  # walls 3, 4 appear at sample 8 000
 
 def _latency(seed: int, **options) -> int:
     """Samples from the new walls' appearance until both have a context of their own
-    (the eval's ``detection_latency_max``); a large number if never."""
+    (its onset: the eval's ``detection_latency_max``); a large number if never."""
     cfg = WorldConfig(phases=parse_phases(APPEAR))
     c = WallWorld(cfg, seed=seed).step(20000)
     lr = Learner(LearnerConfig(**options))
@@ -28,10 +28,12 @@ def _latency(seed: int, **options) -> int:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_new_walls_get_contexts_sooner(seed):
-    # measured (seeds 0-3): 6 500 6 000 6 500 6 000 against 8 500 8 000 8 000 8 500.
+    # measured (seeds 0-3, the onset of a context of its own): 5 000 4 000 5 000 5 000
+    # against 6 500 6 000 6 000 6 500 (a trailing window's confirmation reads 6 500 6 000
+    # 6 500 6 000 against 8 500 8 000 8 000 8 500)
     # A quarter of the stream as the early delay (the former early_apply_share): with a
     # sixteenth, the change's job at ~9 500 transitions is due in 593 anyway
     early = {"early_apply_share": 0.25}
     fast = _latency(seed, **early)
     slow = _latency(seed, change_apply_delay=None, **early)  # waits apply_delay
-    assert fast <= slow - 1000 and fast <= 7000, (fast, slow)
+    assert fast <= slow - 1000 and fast <= 5500, (fast, slow)

@@ -23,6 +23,7 @@ def test_eval_takes_a_schedule_and_reports_latency_and_recall():
     run = _eval("--scenario", "translate5", "--phases", "4000:0,1;4000:2,3;4000:0,1")
     assert run["steps"] == 12000
     assert set(run["detection_latency"]) == {"2", "3"}  # the walls of the second phase
+    assert set(run["confirmed_latency"]) == {"2", "3"}
     assert run["id_recall"] is not None and 0.0 <= run["id_recall"] <= 1.0
     assert run["ari_last_phase"] is not None
 
