@@ -71,6 +71,21 @@ class IdTable:
     next_id: int = 0
 
 
+def _sizes_since(old_local: np.ndarray, new_labels: np.ndarray, k_old: int,
+                 k_new: int) -> np.ndarray:
+    """(k_old, k_new) each new context's transitions (where the old one is known too)
+    from each old context's first transition in the window on."""
+    ok = (old_local >= 0) & (new_labels >= 0)
+    first = np.full(k_old, len(old_local))
+    pos = np.flatnonzero(old_local >= 0)
+    np.minimum.at(first, old_local[pos], pos)
+    out = np.zeros((k_old, k_new))
+    for i in range(k_old):
+        tail = new_labels[first[i]:][ok[first[i]:]]
+        out[i] = np.bincount(tail, minlength=k_new)[:k_new]
+    return out
+
+
 def match_ids(
     table: IdTable, old_labels: np.ndarray, new_labels: np.ndarray, k_new: int,
     min_jaccard: float = 0.3,
@@ -78,7 +93,13 @@ def match_ids(
     """Match a new partition to the previous one by overlap on the same window
     transitions. A persisting context keeps its id, others get fresh ids.
 
-    ``old_labels`` are public ids (-1 unknown), ``new_labels`` local indices.
+    An old context is judged only on the transitions since its first one in the window:
+    a context born after a change, whose configuration's earlier transitions carry the
+    ids in effect before it existed, is not diluted by them when the next partition
+    gives it those transitions too (it kept its id instead of getting a new one).
+
+    ``old_labels`` are public ids (-1 unknown), ``new_labels`` local indices, both in
+    window order (oldest first).
     Returns the new table, the new ids, the retired ids, and the overlap matrix
     (old local x new local) for carrying the posterior over.
     """
@@ -90,9 +111,9 @@ def match_ids(
     ids = np.full(k_new, -1, dtype=np.int64)
     if k_old:
         r, c = linear_sum_assignment(-overlap)
-        size_old, size_new = overlap.sum(1), overlap.sum(0)
+        size_old, size_new = overlap.sum(1), _sizes_since(old_local, new_labels, k_old, k_new)
         for i, j in zip(r, c, strict=True):
-            union = size_old[i] + size_new[j] - overlap[i, j]
+            union = size_old[i] + size_new[i, j] - overlap[i, j]
             if union > 0 and overlap[i, j] / union >= min_jaccard:
                 ids[j] = table.ids[i]
     nxt = table.next_id

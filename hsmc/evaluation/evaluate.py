@@ -40,8 +40,8 @@ METRICS = (
     "oracle_bits_per_step", "filter_oracle_bits_per_step", "switch_latency", "eta2", "eta2_top",
     "paper_ari_state", "paper_ari_transition", "samples_per_s", "largest_share",
     "ari_last_phase", "ari_last_phase_top", "ari_last_phase_10k", "detection_latency_max",
-    "confirmed_latency_max", "id_recall", "ceiling_ari_top", "filter_oracle_ari_top",
-    "hmm_ari", "hmm_ari_3k",
+    "confirmed_latency_max", "id_changes", "id_recall", "ceiling_ari_top",
+    "filter_oracle_ari_top", "hmm_ari", "hmm_ari_3k",
 )
 
 
@@ -191,7 +191,8 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
                  "largest_share": openworld.largest_share(top[h]),
                  "ari_last_phase": None, "ari_last_phase_top": None, "ari_last_phase_10k": None,
                  "detection_latency": None, "detection_latency_max": None,
-                 "confirmed_latency": None, "confirmed_latency_max": None, "id_recall": None}
+                 "confirmed_latency": None, "confirmed_latency_max": None, "id_changes": None,
+                 "id_recall": None}
     if continuous or world_cfg is None or len(world_cfg.phases) < 2:  # one phase: no change
         return out
     starts = [int(v) for v in world_cfg.phase_starts()]
@@ -201,12 +202,13 @@ def _open_world(truth, ctx, world_cfg, h, continuous) -> dict:
         out["ari_last_phase_top"] = adjusted_rand(truth[a:], top[a:])
     if b < len(truth):
         out["ari_last_phase_10k"] = adjusted_rand(truth[b:], l1[b:])
-    for name, fn in (("detection_latency", openworld.detection_latency),
-                     ("confirmed_latency", openworld.confirmed_latency)):
-        lat = fn(truth, l1, start=starts[0])
+    onsets = openworld.detection_latency(truth, l1, start=starts[0])
+    for name, lat in (("detection_latency", onsets),
+                      ("confirmed_latency", openworld.confirmed_latency(truth, l1, starts[0]))):
         out[name] = {str(c): v for c, v in lat.items()}
         if lat:
             out[f"{name}_max"] = None if None in lat.values() else float(max(lat.values()))
+    out["id_changes"] = openworld.id_changes(truth, l1, starts[0], onsets)
     out["id_recall"] = openworld.id_recall(truth, l1, starts)
     return out
 

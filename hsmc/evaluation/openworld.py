@@ -12,7 +12,7 @@ import numpy as np
 from .metrics import adjusted_rand
 
 __all__ = ["ari_curve", "largest_share", "detection_latency", "confirmed_latency",
-           "id_recall", "first_seen"]
+           "id_changes", "id_recall", "first_seen"]
 
 
 def ari_curve(truth: np.ndarray, labels: np.ndarray, block: int = 2000) -> list[float]:
@@ -113,6 +113,34 @@ def confirmed_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
                 out[c] = end - t0
                 break
     return out
+
+
+def id_changes(truth: np.ndarray, labels: np.ndarray, start: int, onsets: dict[int, int | None],
+               block: int = 2000) -> int:
+    """How often a configuration's context changes its id after the world first changes
+    (sample ``start``): per block of ``block`` samples, each configuration's most frequent
+    id, counted where it differs from that configuration's previous block's (blocks where
+    it has fewer than 50 samples are skipped). A configuration first seen at or after
+    ``start`` is counted from its onset (``onsets``: :func:`detection_latency`); one that
+    never gets a context of its own is not counted. A context that a later partition
+    renames adds one, and so does a returning configuration that gets a new id."""
+    seen = first_seen(truth)
+    total = 0
+    for c, t0 in seen.items():
+        lo = start
+        if t0 >= start:
+            if onsets.get(c) is None:
+                continue
+            lo = t0 + onsets[c]
+        last = None
+        for a in range(lo, len(truth), block):
+            mine = labels[a : a + block][truth[a : a + block] == c]
+            best = _mode(mine) if len(mine) >= 50 else None
+            if best is None:
+                continue
+            total += int(last is not None and best != last)
+            last = best
+    return total
 
 
 def id_recall(truth: np.ndarray, labels: np.ndarray, phase_starts: list[int],

@@ -69,6 +69,26 @@ def test_match_ids_needs_a_jaccard_of_three_tenths():
     assert tab.ids.tolist() == [1, 2, 3, 4] and added == [1, 2, 3, 4] and retired == [0]
 
 
+def test_a_context_born_in_the_window_is_matched_on_its_own_span():
+    """A new wall's context (id 5) took over its transitions late: the earlier ones carry
+    the id in effect before it existed (1). The next partition gives the wall all of them
+    (new context 1). Id 5 holds 25 of its 100 transitions: a Jaccard of 0.25 over the
+    window, under the 0.3 a match needs, but 25 / 25 over the span since 5's first
+    transition, so it keeps id 5 (on translate5-appear seed 0, wall 4 was renamed so)."""
+    table = IdTable(np.array([1, 5]), next_id=6)
+    wall = np.arange(200) % 2 == 1  # the new wall's 100 transitions, among another's
+    new = wall.astype(np.int64)  # the next partition: 0 the other configuration, 1 the wall
+    late = np.ones(200, dtype=np.int64)
+    late[150:][wall[150:]] = 5  # 5 from transition 151 on: the wall's last 25
+    tab, added, retired, _ = match_ids(table, late, new, 2)
+    assert tab.ids.tolist() == [1, 5] and added == [] and retired == []
+    # the same 25 transitions at the window's start: the whole window is its span
+    early = np.ones(200, dtype=np.int64)
+    early[:50][wall[:50]] = 5
+    tab, added, retired, _ = match_ids(table, early, new, 2)
+    assert tab.ids.tolist() == [1, 6] and added == [6] and retired == [5]
+
+
 @pytest.mark.parametrize("k_new", [1, 3])
 def test_first_partition_gets_fresh_ids(k_new):
     tab, added, retired, overlap = match_ids(IdTable(), np.full(6, -1), np.arange(6) % k_new,
