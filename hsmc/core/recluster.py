@@ -121,6 +121,10 @@ def _search_k(
         around = [k for k in (best - 1, best, best + 1) if 1 <= k <= k_max]
         score_all(around)
         nxt = max(around, key=f)
+        if nxt == best and best + 2 <= k_max and not_worse(logs[best + 1], logs[best]):
+            score_all([best + 2])  # a tie one up: look one further before stopping
+            if f(best + 2) > f(best):
+                nxt = best + 2
         if nxt == best:
             break
         best = nxt
