@@ -105,6 +105,7 @@ class Learner(Recall, Snapshots):
         self.frozen: dict[int, int] = {}  # ids whose remembered signature stays (recall)
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
         self.change_at = -1  # transition of the last detected change (-1: none pending)
+        self.last_change = -1  # the same, kept once its job ran (-1: none yet)
         self.recall_at = -1  # transition of a pending look at the memory after a change
         self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []
@@ -296,7 +297,7 @@ class Learner(Recall, Snapshots):
             return
         at = self.n_transitions + hit + 1
         self.cusum = 0.0
-        self.change_at = at
+        self.change_at = self.last_change = at
         self.interval = cfg.recluster_every
         self.next_trigger = min(self.next_trigger, at + cfg.change_delay)
         if cfg.recall_delay and self.memory.ids and at + cfg.recall_delay < self.next_trigger:
@@ -407,9 +408,14 @@ class Learner(Recall, Snapshots):
         :func:`recluster`): the last partition held and no change was detected since
         (:meth:`_held`), and the window is full (while it grows, more data may show more
         contexts, so the anytime refinement searches again, around the previous k:
-        ``narrow_search``). A function of the learner's state, so a resumed run asks for
-        the same job."""
-        return self.config.steady_refit and self._held(recent) and n_states > self.config.window
+        ``narrow_search``). Nor while the window still holds transitions from before the
+        last detected change: a k chosen soon after a change, on little of the new world's
+        data, is searched around again until the window is all after it (new walls among
+        known ones kept three contexts for five when the re-fits took over). A function
+        of the learner's state, so a resumed run asks for the same job."""
+        turned = self.last_change < 0 or self.n_transitions - self.last_change >= self.config.window
+        return (self.config.steady_refit and self._held(recent) and n_states > self.config.window
+                and turned)
 
     def _apply(self) -> None:
         pend, self.pending = self.pending, None

@@ -62,7 +62,7 @@ class Snapshots:
             "version": self.version, "next_trigger": self.next_trigger,
             "events": self._events, "p_dup": self.p_dup, "interval": self.interval,
             "cusum": self.cusum, "expect": self.expect, "change_at": self.change_at,
-            "recall_at": self.recall_at,
+            "recall_at": self.recall_at, "last_change": self.last_change,
             "next_ids": [t.next_id for t in self.tables], "partition": None, "pending": None,
         }
         if self.protos.ready:
@@ -137,6 +137,7 @@ class Snapshots:
                     "next_trigger", "p_dup", "interval", "cusum", "expect", "change_at"):
             setattr(self, key, meta[key])
         self.recall_at = int(meta.get("recall_at", -1))  # older snapshots: none pending
+        self.last_change = int(meta.get("last_change", -1))  # older snapshots: none kept
         self._events = copy.deepcopy(meta["events"])
         self.protos = self._new_prototypes()
         if "protos.centers" in a:

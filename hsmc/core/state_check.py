@@ -153,6 +153,8 @@ def _validate(state: Any, cfg: Any) -> None:  # noqa: C901 - one long checklist,
     _float(meta, "cusum")
     _float(meta, "expect")
     _int(meta, "change_at", -1, n_trans)
+    if "last_change" in meta:  # absent in snapshots from before it was kept
+        _int(meta, "last_change", -1, n_trans)
     if "recall_at" in meta:  # absent in snapshots from before the memory's look
         _int(meta, "recall_at", -1, MAX_COUNT)
     events = meta.get("events")

@@ -62,3 +62,42 @@ def test_resume_with_a_pending_steady_job():
     c = WallWorld(preset("translate5"), seed=2).step(24000)
     assert_resume_exact(c, LearnerConfig(**SMALL),
                         lambda lr: bool(lr.pending and lr.pending["steady"]), "steady job pending")
+
+
+def _jobs_and_changes(cfg: LearnerConfig, chunk):
+    """Each job's (trigger transition, steady flag), and the detected changes' transitions."""
+    lr = Learner(cfg)
+    jobs_, changes, last = [], [], None
+    for i in range(0, len(chunk), 100):
+        lr.learn_many(chunk.motor[i:i + 100], chunk.sensor[i:i + 100])
+        changes += [e["transition"] for e in lr.pop_events() if e["kind"] == "change_detected"]
+        if lr.pending and lr.pending["trigger"] != last:
+            last = lr.pending["trigger"]
+            jobs_.append((last, lr.pending["steady"]))
+    return jobs_, changes
+
+
+def test_no_steady_re_fit_while_the_window_holds_data_from_before_a_change():
+    """A k chosen soon after a change is searched around again until the window is all
+    after it: new walls among known ones kept three contexts for five when the steady
+    re-fits took over (README, "What still fails")."""
+    # a window longer than the doubled interval, so that a held partition's next job
+    # would have been a steady re-fit 10 500 transitions after the change (seed 0)
+    window = 12000
+    c = WallWorld(WorldConfig(phases=parse_phases("12000:1,3;36000:0-4")), seed=0).step(48000)
+    cfg = LearnerConfig(window=window, recluster_every=3000, first_recluster=1000)
+    jobs_, changes = _jobs_and_changes(cfg, c)
+    assert changes, "no change detected"
+    for trigger, steady in jobs_:
+        before = [t for t in changes if t <= trigger]
+        if steady and before:
+            assert trigger - before[-1] >= window, (trigger, before[-1], jobs_, changes)
+    assert any(s and t > changes[-1] for t, s in jobs_), (jobs_, changes)  # and then again
+
+
+def test_resume_keeps_the_last_change():
+    w = WorldConfig(phases=parse_phases("12000:1,3;24000:0-4"))
+    c = WallWorld(w, seed=0).step(20000)
+    again = assert_resume_exact(c, LearnerConfig(**SMALL), lambda lr: lr.last_change >= 0
+                                and lr.change_at < 0, "change kept after its job")
+    assert again.last_change >= 12000
