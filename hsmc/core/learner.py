@@ -105,7 +105,7 @@ class Learner(Recall, Snapshots):
         self.frozen: dict[int, int] = {}  # ids whose remembered signature stays (recall)
         self.cusum = 0.0  # excess surprise accumulated since the partition took effect
         self.change_at = -1  # transition of the last detected change (-1: none pending)
-        self.last_change = -1  # the same, kept once its job ran (-1: none yet)
+        self.last_change = -1  # the same, kept after its job is submitted (-1: none yet)
         self.recall_at = -1  # transition of a pending look at the memory after a change
         self.expect = 0.0  # bits per transition the partition expects of its own data
         self._events: list[dict[str, Any]] = []

@@ -71,11 +71,10 @@ class IdTable:
     next_id: int = 0
 
 
-def _sizes_since(old_local: np.ndarray, new_labels: np.ndarray, k_old: int,
+def _sizes_since(old_local: np.ndarray, new_labels: np.ndarray, ok: np.ndarray, k_old: int,
                  k_new: int) -> np.ndarray:
-    """(k_old, k_new) each new context's transitions (where the old one is known too)
-    from each old context's first transition in the window on."""
-    ok = (old_local >= 0) & (new_labels >= 0)
+    """(k_old, k_new) each new context's transitions (``ok``: where the old one is known
+    too) from each old context's first transition in the window on."""
     first = np.full(k_old, len(old_local))
     pos = np.flatnonzero(old_local >= 0)
     np.minimum.at(first, old_local[pos], pos)
@@ -111,7 +110,8 @@ def match_ids(
     ids = np.full(k_new, -1, dtype=np.int64)
     if k_old:
         r, c = linear_sum_assignment(-overlap)
-        size_old, size_new = overlap.sum(1), _sizes_since(old_local, new_labels, k_old, k_new)
+        size_old = overlap.sum(1)
+        size_new = _sizes_since(old_local, new_labels, ok, k_old, k_new)
         for i, j in zip(r, c, strict=True):
             union = size_old[i] + size_new[i, j] - overlap[i, j]
             if union > 0 and overlap[i, j] / union >= min_jaccard:

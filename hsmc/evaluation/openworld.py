@@ -75,17 +75,19 @@ def detection_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
     a step; a trailing window (:func:`confirmed_latency`) reads the end of its own span
     instead, up to 0.8 span later. The second span rejects a context held only briefly,
     such as a few samples that happen to share a context early on."""
-    out: dict[int, int | None] = {}
-    for c, t0 in first_seen(truth).items():
-        if t0 < start:
-            continue
-        out[c] = None
+    def onset(c: int, t0: int) -> int | None:
         for t in range(t0, len(truth), step):
             if (_owner(truth, labels, c, t, t + span) is not None
                     and _still_owns(truth, labels, c, t + span, t + 2 * span)):
-                out[c] = t - t0
-                break
-    return out
+                return t - t0
+        return None
+
+    return _per_new_configuration(truth, start, onset)
+
+
+def _per_new_configuration(truth: np.ndarray, start: int, latency) -> dict[int, int | None]:
+    """``latency(c, t0)`` for each configuration c first seen at t0 >= ``start``."""
+    return {c: latency(c, t0) for c, t0 in first_seen(truth).items() if t0 >= start}
 
 
 def _still_owns(truth, labels, c, lo, hi) -> bool:
@@ -103,16 +105,13 @@ def confirmed_latency(truth: np.ndarray, labels: np.ndarray, start: int = 1,
     of its own, checked every ``step`` samples; None if never. This is when a look back
     over ``span`` samples confirms the context, so it lags the onset
     (:func:`detection_latency`) by most of a span."""
-    out: dict[int, int | None] = {}
-    for c, t0 in first_seen(truth).items():
-        if t0 < start:
-            continue
-        out[c] = None
+    def confirmed(c: int, t0: int) -> int | None:
         for end in range(t0 + step, len(truth) + 1, step):
             if _owner(truth, labels, c, max(t0, end - span), end) is not None:
-                out[c] = end - t0
-                break
-    return out
+                return end - t0
+        return None
+
+    return _per_new_configuration(truth, start, confirmed)
 
 
 def id_changes(truth: np.ndarray, labels: np.ndarray, start: int, onsets: dict[int, int | None],
@@ -124,9 +123,8 @@ def id_changes(truth: np.ndarray, labels: np.ndarray, start: int, onsets: dict[i
     ``start`` is counted from its onset (``onsets``: :func:`detection_latency`); one that
     never gets a context of its own is not counted. A context that a later partition
     renames adds one, and so does a returning configuration that gets a new id."""
-    seen = first_seen(truth)
     total = 0
-    for c, t0 in seen.items():
+    for c, t0 in first_seen(truth).items():
         lo = start
         if t0 >= start:
             if onsets.get(c) is None:
