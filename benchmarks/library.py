@@ -5,8 +5,9 @@
 - amortized over a whole 60 000-step run of translate-rotate-3x2 including all its
   re-clusterings (inline);
 - one full re-clustering job on the default (30 000-transition) window, cold and warm,
-  the narrow search a job is while the window grows and the partition holds, and the
-  steady re-fit a job is while the world does not change;
+  the narrow search a job is while the window grows and the partition holds, the
+  steady re-fit a job is while the world does not change, and the job after a detected
+  change; each the fastest of three runs of the same job;
 - the same jobs and the amortized run with each job's candidates scored on two threads
   (``Learner(job_map=pool.map)``, the service's default ``--job-threads 2``), checked to
   give the same estimates;
@@ -51,6 +52,19 @@ def _planted(n_blocks: int, size: int, p_in: float, degree: int, seed: int):
     dst = np.where(inside, truth[src] * size + rng.integers(0, size, len(src)),
                    rng.integers(0, n, len(src)))
     return sp.csr_matrix((np.ones(len(src)), (src, dst)), shape=(n, n)), truth
+
+
+JOB_REPEATS = 3
+
+
+def _best(job) -> float:
+    """Seconds of the fastest of ``JOB_REPEATS`` runs of ``job``."""
+    times = []
+    for _ in range(JOB_REPEATS):
+        t0 = time.perf_counter()
+        job()
+        times.append(time.perf_counter() - t0)
+    return min(times)
 
 
 def _feed(learner: Learner, chunk, start: int, stop: int, batch: int) -> float:
@@ -99,30 +113,27 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         nbrs = full.protos.neighbours(cfg.neighbours) if cfg.neighbours else None
         kw = {"motor": full.motor_coordinates()}  # the job's inputs, as the learner gives them
         prev = full.partition.models
-        t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, **kw)
-        out["recluster_job_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, **kw)
-        out["recluster_job_warm_s"] = time.perf_counter() - t0
+        n = cfg.n_prototypes
+        # each job timed JOB_REPEATS times, the best kept: one job is a fraction of a
+        # second, and a shared machine stalls single runs by up to 2x
+        out["recluster_job_s"] = _best(lambda: recluster(states, n, cfg, None, None, nbrs,
+                                                         **kw))
+        out["recluster_job_warm_s"] = _best(lambda: recluster(states, n, cfg, prev.n_contexts,
+                                                              prev, nbrs, **kw))
         # the job of a growing window whose partition held: k searched around its k
-        t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, narrow=True,
-                  **kw)
-        out["recluster_job_narrow_s"] = time.perf_counter() - t0
+        out["recluster_job_narrow_s"] = _best(lambda: recluster(
+            states, n, cfg, prev.n_contexts, prev, nbrs, narrow=True, **kw))
         # the job of a world that has not changed: the contexts in effect re-fitted
-        t0 = time.perf_counter()
-        recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs, steady=True,
-                  **kw)
-        out["recluster_job_steady_s"] = time.perf_counter() - t0
+        out["recluster_job_steady_s"] = _best(lambda: recluster(
+            states, n, cfg, prev.n_contexts, prev, nbrs, steady=True, **kw))
+        # the job after a detected change: fresh contexts for the last 1 500 transitions
+        out["recluster_job_change_s"] = _best(lambda: recluster(
+            states, n, cfg, prev.n_contexts, prev, nbrs, 1500, **kw))
         with ThreadPoolExecutor(JOB_THREADS) as pool:  # the same jobs, candidates threaded
-            t0 = time.perf_counter()
-            recluster(states, cfg.n_prototypes, cfg, None, None, nbrs, pmap=pool.map, **kw)
-            out["recluster_job_threads_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            recluster(states, cfg.n_prototypes, cfg, prev.n_contexts, prev, nbrs,
-                      pmap=pool.map, **kw)
-            out["recluster_job_warm_threads_s"] = time.perf_counter() - t0
+            out["recluster_job_threads_s"] = _best(lambda: recluster(
+                states, n, cfg, None, None, nbrs, pmap=pool.map, **kw))
+            out["recluster_job_warm_threads_s"] = _best(lambda: recluster(
+                states, n, cfg, prev.n_contexts, prev, nbrs, pmap=pool.map, **kw))
         out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
@@ -177,6 +188,8 @@ ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
      "recluster_job_narrow_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("  warm: steady re-fit (no change detected, the partition held)",
      "recluster_job_steady_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
+    ("  warm: after a detected change (fresh contexts for its last 1 500 transitions)",
+     "recluster_job_change_s", "s", lambda v: v <= 0.03, "<= 0.03 s"),
     ("same, cold", "recluster_job_s", "s", lambda v: v <= 0.1, "<= 0.1 s"),
     (f"  cold, candidates on {JOB_THREADS} threads", "recluster_job_threads_s", "s",
      lambda v: v <= 0.1, "<= 0.1 s"),

@@ -140,6 +140,10 @@ class LearnerConfig:
                       Interval(Integral, 0, None))
     em_iter_search: int = _spec(5, "EM iterations per candidate k and held-out score",
                                 Interval(Integral, 1, None))
+    score_budget: int | None = _spec(
+        12000, "transitions of the window a re-clustering's held-out scores read at most "
+        "per command row (evenly spaced blocks; those since a detected change all, up to half "
+        "of it; null: the whole window)", None, Interval(Integral, 1000, None))
     follow_mix: float | None = _spec(
         0.1, "share of the flat context weights in the learnt succession matrix (where a "
         "switch out of each context lands; null: no matrix, one weight per context)", None,

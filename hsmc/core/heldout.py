@@ -41,17 +41,34 @@ def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int |
                       landing_mix=p.switch_landing if p.commands == 1 else 0.0)
 
 
-def folds(n: int, chunk: int = 250) -> tuple[np.ndarray, list[tuple[int, int]]]:
+def folds(n: int, chunk: int = 250, budget: int | None = None,
+          recent: int = 0) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Training indices and held-out spans of transitions 0..n-1: every fourth chunk of
     ``chunk`` transitions is held out. Interleaved, so data that is recent in the window
     (a context that appeared since the last change) is in the training part and in the
-    held-out part alike, and a window that spans a change is judged on both sides of it."""
+    held-out part alike, and a window that spans a change is judged on both sides of it.
+
+    ``budget``: at most about this many transitions are read (a window longer than that
+    keeps evenly spaced blocks of four chunks, and every block of its last ``recent``
+    transitions, those since a detected change, up to half the budget): a candidate's
+    score costs in proportion to what it reads, and a few thousand transitions per
+    context already tell contexts apart, while a context that appeared since a change
+    keeps all the evidence it has."""
     chunk = max(1, min(chunk, n // 8 or 1))
-    test = [(a, min(a + chunk, n)) for a in range(3 * chunk, n, 4 * chunk)]
-    keep = np.ones(n, dtype=bool)
-    for a, b in test:
-        keep[a:b] = False
-    return np.flatnonzero(keep), test
+    size = 4 * chunk
+    starts = list(range(0, n, size))
+    if budget is not None and n > budget:
+        room = max(budget // size, 2)
+        dense_from = n - min(max(recent, 0), budget // 2)
+        new = [a for a in starts if a + size > dense_from]
+        old = [a for a in starts if a + size <= dense_from]
+        take = max(room - len(new), 1)
+        if take < len(old):
+            old = [old[(i * len(old)) // take] for i in range(take)]
+        starts = old + new
+    train = [np.arange(a, min(a + 3 * chunk, n)) for a in starts]
+    test = [(a + 3 * chunk, min(a + size, n)) for a in starts if a + 3 * chunk < n]
+    return np.concatenate(train) if train else np.zeros(0, np.int64), test
 
 
 def not_worse(new: np.ndarray, ref: np.ndarray) -> bool:
@@ -84,14 +101,19 @@ def _spans_loglik(models: ContextModels, prev, dest, spans, route) -> np.ndarray
 class Scorer:
     """Held-out log-likelihoods (per held-out transition) of labellings of one window's
     transitions: models fitted on the training part (see :func:`folds`), seeded by the
-    labels of its transitions, then filtered over each held-out span."""
+    labels of its transitions, then filtered over each held-out span. ``recent``: the
+    transitions since a detected change, at the end (all read, within the learner's
+    ``score_budget``, which counts per row of a state: with commands, whose rows are
+    (state, command) pairs and see a fraction of the data each, it is that many times
+    larger)."""
 
     def __init__(self, states: np.ndarray, n_states: int, p: LearnerConfig,
-                 neighbours: np.ndarray | None = None) -> None:
+                 neighbours: np.ndarray | None = None, recent: int | None = None) -> None:
         self.prev, self.cur = states[:-1], states[1:]
         self.n_states, self.p, self.neighbours = n_states, p, neighbours
         self.dest = self.cur // p.commands if p.commands > 1 else self.cur
-        self.train, self.spans = folds(len(self.cur))
+        budget = None if p.score_budget is None else p.score_budget * p.commands
+        self.train, self.spans = folds(len(self.cur), budget=budget, recent=recent or 0)
         self.test = (np.concatenate([np.arange(a, b) for a, b in self.spans]) if self.spans
                      else np.zeros(0, np.int64))  # the held-out transitions, in score order
         self._index: EMIndex | None = None

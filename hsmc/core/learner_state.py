@@ -31,7 +31,7 @@ __all__ = ["Snapshots", "FORMAT"]
 FORMAT = "hsmc-snapshot-1"  # the layout of state_dict(); snapshots record it
 # config fields added since that format, with the value a snapshot without them ran with
 # (not today's default): a resumed run goes on as the saved one would have
-FORMER = {"early_apply_share": 0.25, "narrow_search": False}
+FORMER = {"early_apply_share": 0.25, "narrow_search": False, "score_budget": None}
 
 
 def _config_of(meta: dict[str, Any]) -> LearnerConfig:

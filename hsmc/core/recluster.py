@@ -10,7 +10,7 @@ contexts -> merge overlapping clones that predict no worse merged -> meta-state 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from .heldout import Scorer, dense, fit_labels, not_worse
 from .hierarchy import meta_levels
 from .manifolds import manifold_labels, pooled
 from .segments import segment_features, segment_labels
-from .spectral import Embedding, embed, njw_labels
+from .spectral import Embedding, embed, largest_component, njw_labels, symmetrize
 from .window import transition_graph
 
 __all__ = ["Partition", "recluster"]
@@ -28,6 +28,7 @@ __all__ = ["Partition", "recluster"]
 Map = Callable[..., Iterable]  # builtins.map, or a pool's map (the same results, in order)
 
 RECENT_SHARE = 5.0  # x min_share of the transitions since a change keeps a context
+RECENT_K_MAX = 8  # fresh contexts searched among the transitions since a change, at most
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,7 @@ def _call(job: Callable[[], object]) -> object:
 def _search_k(
     score, k_hint: int | None, k_max: int, parsimony: bool, k_manifolds: int = 0,
     pmap: Map = map, side: Sequence[Callable[[], object]] = (), narrow: bool = False,
+    cover: Callable[[list[int]], None] | None = None,
 ) -> tuple[int, dict[int, float]]:
     """Integer hill-climb on the held-out log-likelihood (from the previous k when there
     is one). With ``parsimony`` the one-standard-error rule then takes the smallest k not
@@ -92,18 +94,22 @@ def _search_k(
     jobs (other labellings of the job, memoized by the scorer): each score is a pure
     function of its k, so a pool's map gives the same choice as ``map``, sooner.
     ``narrow``: the first step is the previous k and its neighbours only (no coarse look
-    lower); the climb goes on from the best of them as usual."""
+    lower); the climb goes on from the best of them as usual. ``cover``: called with the
+    k of each step before they are scored (in this thread, so what it prepares, the
+    embedding's eigenvectors, depends on the search's path and not on a pool's timing)."""
     logs: dict[int, np.ndarray] = {}
 
     def score_all(ks, extra=()) -> None:
         todo = [k for k in sorted(set(ks)) if k not in logs]
+        if cover is not None and todo:
+            cover(todo)
         jobs = [lambda k=k: score(k) for k in todo] + list(extra)
         done = list(pmap(_call, jobs))  # all of them: map is lazy
         logs.update(zip(todo, done[: len(todo)], strict=True))
 
     def f(k: int) -> float:
         if k not in logs:
-            logs[k] = score(k)
+            score_all([k])
         return float(logs[k].mean())
 
     if k_hint is None:
@@ -163,10 +169,20 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     # with commands the graph is over sensor states: which reading follows which is what
     # the contexts' manifolds are made of; the command only says how fast one moves on it
     graph, node = transition_graph(states // p.commands, n_states)
-    emb = embed(graph, p.k_max + 1, seed=p.seed)
-    n_nodes = len(emb.nodes)
+    n_nodes = len(largest_component(symmetrize(graph)))
+    basis: dict = {"asked": 0, "emb": None}
+
+    def cover(ks: list[int]) -> None:
+        """Eigenvectors for the k about to be scored and two more (the climb's next step
+        and its look further): most jobs score k near the contexts in effect, and the
+        sparse solver's cost grows with the vectors asked for (72 -> 25 ms for 17 -> 9 on
+        a 30 000-transition window). A cold search asks for all k_max + 1 at once."""
+        want = min(p.k_max, max(ks) + 2) + 1
+        if want > basis["asked"]:
+            basis["asked"], basis["emb"] = want, embed(graph, want, seed=p.seed)
 
     def node_labels(k: int) -> np.ndarray:
+        emb = basis["emb"]
         lab = np.full(graph.shape[0], -1, dtype=np.int64)
         lab[emb.nodes] = njw_labels(emb.vectors, max(1, min(k, n_nodes)), seed=p.seed)
         return lab
@@ -199,23 +215,29 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     scores: dict[int, float] = {}
     if p.k:
         k = p.k  # (no side jobs: with k fixed there are no contexts in effect to compare)
+        cover([k])
         if with_segments:
             score(k)
     else:
         k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony,
-                              k_parts, pmap, side, narrow)
+                              k_parts, pmap, side, narrow, cover)
+    cover([k])
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
-    return labels, k, emb, graph, node, scores
+    return labels, k, basis["emb"], graph, node, scores
 
 
 def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours, motor=None):
     """The contexts in effect for the window, plus fresh contexts for its last ``recent``
     transitions (those since a detected change), clustered on their own: a context that
     appeared since the change is seeded from its own data instead of being outvoted by
-    the rest of the window. Clones of old contexts are merged back later."""
+    the rest of the window. Clones of old contexts are merged back later. At most
+    ``RECENT_K_MAX`` of them: a few thousand transitions show a few new contexts (2-6
+    measured), and searching and embedding a fuller range cost most of this side job."""
     sub_states = states[-(recent + 1):]
+    if p.k_max > RECENT_K_MAX:
+        p = replace(p, k_max=RECENT_K_MAX)
     sub, *_ = _spectral_labels(sub_states, n_states, p, None,
                                Scorer(sub_states, n_states, p, neighbours),
                                _manifolds(sub_states, n_states, p, neighbours, motor))
@@ -281,7 +303,7 @@ def recluster(
         labels = dense(posteriors(prev_models, prev, cur)[0].argmax(1))
         info: dict = {"steady": True}
     else:
-        heldout = Scorer(states, n_states, p, neighbours)
+        heldout = Scorer(states, n_states, p, neighbours, recent)
         parts = _manifolds(states, n_states, p, neighbours, motor)
         side, combo_of = [], {}
         if usable:  # the contexts in effect, and fresh ones since a change, are scored
