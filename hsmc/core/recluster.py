@@ -2,8 +2,9 @@
 new :class:`Partition`, so it can run in the background and still give the same result.
 
 Steps: transition-level spectral embedding -> for candidate k, NJW labels seed EM of
-the switching model on the first three quarters of the window, scored by how well it
-predicts the last quarter -> EM on the whole window with the best k -> prune tiny
+the switching model on three of every four chunks of the window (at most
+``score_budget`` transitions of it, :func:`hsmc.core.heldout.folds`), scored by how well
+it predicts the fourth -> EM on the whole window with the best k -> prune tiny
 contexts -> merge overlapping clones that predict no worse merged -> meta-state levels.
 """
 
