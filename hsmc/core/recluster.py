@@ -159,6 +159,15 @@ def _manifolds(states, n_states, p: LearnerConfig, neighbours, motor=None) -> np
     return manifold_labels(states, neighbours, n_states, motor=motor, cut=p.near_cut)
 
 
+def _vectors_for(ks: Sequence[int], asked: int, k_max: int) -> int:
+    """Eigenvectors to embed before scoring ``ks`` when ``asked`` are at hand (0: none
+    yet); 0 when those do (k needs k + 1). The first step gets two k beyond its largest
+    (the climb's next step and its look further); a climb past them gets all k_max + 1."""
+    if max(ks) + 1 <= asked:
+        return 0
+    return k_max + 1 if asked else min(k_max, max(ks) + 2) + 1
+
+
 def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer,
                      parts: np.ndarray | None = None, pmap: Map = map,
                      side: Sequence[Callable[[], object]] = (), narrow: bool = False):
@@ -177,9 +186,11 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
         """Eigenvectors for the k about to be scored and two more (the climb's next step
         and its look further): most jobs score k near the contexts in effect, and the
         sparse solver's cost grows with the vectors asked for (72 -> 25 ms for 17 -> 9 on
-        a 30 000-transition window). A cold search asks for all k_max + 1 at once."""
-        want = min(p.k_max, max(ks) + 2) + 1
-        if want > basis["asked"]:
+        a 30 000-transition window). A cold search asks for all k_max + 1 at once, and so
+        does a climb past the first set: at most two embeddings per search (growing one
+        at a time cost a translate5 job at 2 000 transitions three). k needs k + 1."""
+        want = _vectors_for(ks, basis["asked"], p.k_max)
+        if want:
             basis["asked"], basis["emb"] = want, embed(graph, want, seed=p.seed)
 
     def node_labels(k: int) -> np.ndarray:
