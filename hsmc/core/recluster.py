@@ -180,7 +180,8 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
     # the contexts' manifolds are made of; the command only says how fast one moves on it
     graph, node = transition_graph(states // p.commands, n_states)
     n_nodes = len(largest_component(symmetrize(graph)))
-    basis: dict = {"asked": 0, "emb": None}
+    emb: Embedding | None = None
+    asked = 0
 
     def cover(ks: list[int]) -> None:
         """Eigenvectors for the k about to be scored and two more (the climb's next step
@@ -189,12 +190,12 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
         a 30 000-transition window). A cold search asks for all k_max + 1 at once, and so
         does a climb past the first set: at most two embeddings per search (growing one
         at a time cost a translate5 job at 2 000 transitions three). k needs k + 1."""
-        want = _vectors_for(ks, basis["asked"], p.k_max)
+        nonlocal emb, asked
+        want = _vectors_for(ks, asked, p.k_max)
         if want:
-            basis["asked"], basis["emb"] = want, embed(graph, want, seed=p.seed)
+            asked, emb = want, embed(graph, want, seed=p.seed)
 
     def node_labels(k: int) -> np.ndarray:
-        emb = basis["emb"]
         lab = np.full(graph.shape[0], -1, dtype=np.int64)
         lab[emb.nodes] = njw_labels(emb.vectors, max(1, min(k, n_nodes)), seed=p.seed)
         return lab
@@ -232,12 +233,11 @@ def _spectral_labels(states, n_states, p: LearnerConfig, k_hint, heldout: Scorer
             score(k)
     else:
         k, scores = _search_k(score, k_hint, min(p.k_max, max(2, n_nodes - 1)), p.parsimony,
-                              k_parts, pmap, side, narrow, cover)
-    cover([k])
+                              k_parts, pmap, side, narrow, cover)  # (k was scored)
     labels = dense(picked[k] if k in picked else node_labels(k)[node])
     if labels.max() < 0:
         labels[:] = 0
-    return labels, k, basis["emb"], graph, node, scores
+    return labels, k, emb, graph, node, scores
 
 
 def _with_recent(warm: np.ndarray, states, recent: int, n_states, p, neighbours, motor=None):
