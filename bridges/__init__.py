@@ -5,21 +5,20 @@ is imported when a command runs."""
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 from collections.abc import Callable
 from typing import Any
+
+from hsmc.service.zconfig import StopFlag
 
 __all__ = ["stop_on_signals", "open_session", "run_in_session"]
 
 
-def stop_on_signals() -> threading.Event:
-    """An event set by SIGINT or SIGTERM (the bridges finish their file, then exit)."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    return stop
+def stop_on_signals() -> StopFlag:
+    """A stop flag set by SIGINT or SIGTERM (the bridges finish their file, then exit). The
+    service's own, whose handler takes no lock: an ``Event.set()`` handler could deadlock
+    against the main thread's own ``wait`` (see ``StopFlag``)."""
+    return StopFlag().install()
 
 
 def open_session(command: str, conf: Any) -> Any | None:
@@ -33,7 +32,7 @@ def open_session(command: str, conf: Any) -> Any | None:
         return None
 
 
-def run_in_session(command: str, conf: Any, work: Callable[[Any, threading.Event], str],
+def run_in_session(command: str, conf: Any, work: Callable[[Any, StopFlag], str],
                    errors: tuple[type[BaseException], ...]) -> int:
     """The body of a bridge command: open the session, run ``work(session, stop)`` (stop is
     set by SIGINT/SIGTERM) and print the line it returns; ``errors`` become one line on

@@ -17,7 +17,7 @@ import threading
 import time
 from typing import Any
 
-from hsmc.service.zconfig import add_zenoh_args, make_config
+from hsmc.service.zconfig import StopFlag, add_zenoh_args, make_config
 
 from . import run_in_session
 
@@ -33,7 +33,7 @@ def record(
     *,
     max_duration: float | None = None,
     max_messages: int | None = None,
-    stop: threading.Event | None = None,
+    stop: StopFlag | threading.Event | None = None,
     metadata: dict[str, Any] | None = None,
 ) -> int:
     """Record ``keys`` from an open zenoh session into ``output``; returns messages written.
@@ -42,7 +42,7 @@ def record(
     from hsmc.mcap.channels import RECORD_METADATA
     from hsmc.mcap.writer import McapWriter
 
-    stop = stop or threading.Event()
+    stop = stop or StopFlag()
     writer = McapWriter(output)
     subs = []
     n = 0
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"hsmc record: bad zenoh configuration: {exc}", file=sys.stderr)
         return 2
 
-    def work(session: Any, stop: threading.Event) -> str:
+    def work(session: Any, stop: StopFlag) -> str:
         n = record(session, args.key or ["hsmc/**"], args.output,
                    max_duration=args.max_duration, max_messages=args.max_messages, stop=stop)
         return f"recorded {n} messages into {args.output}"

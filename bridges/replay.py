@@ -16,7 +16,7 @@ from typing import Any
 
 from hsmc.mcap.channels import channel_encoding, channel_key, is_derived
 from hsmc.mcap.reader import McapFileError, iter_mcap, open_summary
-from hsmc.service.zconfig import add_zenoh_args, make_config
+from hsmc.service.zconfig import StopFlag, add_zenoh_args, make_config
 
 from . import run_in_session
 
@@ -87,14 +87,14 @@ def replay(
     topics: list[str] | None = None,
     remap: list[tuple[str, str]] | None = None,
     wait: float = 2.0,
-    stop: threading.Event | None = None,
+    stop: StopFlag | threading.Event | None = None,
     progress: bool = True,
 ) -> int:
     """Publish the file's messages on ``session``; ``rate=None`` means as fast as possible.
     Waits up to ``wait`` s for every key to have a subscriber. Returns messages published."""
     import zenoh
 
-    stop = stop or threading.Event()
+    stop = stop or StopFlag()
     remap = remap or []
     total, start_ns, keys = _plan(path, topics)
     if total == 0:
@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         print("hsmc replay: --rate must be > 0", file=sys.stderr)
         return 2
 
-    def work(session: Any, stop: threading.Event) -> str:
+    def work(session: Any, stop: StopFlag) -> str:
         n = replay(
             session, args.file, rate=None if args.max_rate else (args.rate or 1.0),
             loop=args.loop, start_offset=args.start_offset, topics=args.topics, remap=remap,

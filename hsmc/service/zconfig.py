@@ -11,6 +11,7 @@ import logging
 import os
 import signal
 import threading
+import time
 from typing import Any
 
 __all__ = ["add_zenoh_args", "make_config", "open_session", "StopFlag", "ConfigError"]
@@ -128,7 +129,15 @@ class StopFlag:
 
     Signals only set a flag: the actual shutdown (finish the batch, flush, checkpoint, close
     zenoh) runs in normal code, so it never happens inside a signal handler.
+
+    The handler takes no lock. Python runs it in the main thread between two bytecodes,
+    possibly while that thread is inside ``wait`` and holds the event's own lock, a plain
+    ``Lock``: ``Event.set()`` there blocks on it forever (CPython issue 126434 is the same
+    trap in multiprocessing). So a signal writes a plain attribute, and ``wait`` looks at it
+    every ``POLL`` seconds: a signal ends a wait within that time.
     """
+
+    POLL = 0.05
 
     def __init__(self) -> None:
         self.event = threading.Event()
@@ -142,18 +151,24 @@ class StopFlag:
         return self
 
     def _handler(self, signum: int, _frame: object) -> None:
-        if self.event.is_set():  # a second signal: the user insists, stop the hard way
+        if self.is_set():  # a second signal: the user insists, stop the hard way
             signal.signal(signal.SIGINT, signal.SIG_DFL)
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             raise KeyboardInterrupt
-        self.signal = signum
-        self.event.set()
+        self.signal = signum  # an attribute, not event.set(): see the class docstring
 
     def set(self) -> None:
         self.event.set()
 
     def is_set(self) -> bool:
-        return self.event.is_set()
+        return self.signal is not None or self.event.is_set()
 
     def wait(self, timeout: float | None = None) -> bool:
-        return self.event.wait(timeout)
+        """True once stopped, False after ``timeout`` seconds without a stop."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self.is_set():
+            left = self.POLL if deadline is None else min(self.POLL, deadline - time.monotonic())
+            if left <= 0:
+                return False
+            self.event.wait(left)
+        return True
