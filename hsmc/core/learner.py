@@ -45,6 +45,23 @@ from .window import TransitionWindow
 __all__ = ["LearnerConfig", "Learner", "Estimate", "InlineExecutor"]
 
 
+def doubling_end(cfg: LearnerConfig) -> int:
+    """The trigger of the schedule's last doubling job (1 000, 2 000, 4 000, then 8 000 by
+    default). Before it a job after a detected change is a plain full search, without
+    its look at fresh contexts for the transitions since the change: every doubling job
+    re-clusters the whole window anyway, and in a world still being explored most early
+    detections are false alarms (translate-rotate-3x2 seeds 0 and 1 at samples 1 600 and
+    3 900, and 1 600; translate5 seed 2 at 1 400), whose looks cost the most of the first
+    8 000 transitions and steered the next jobs. The detection itself stays, with all
+    else it does (a sooner job, the interval reset): a context first seen during these
+    jobs needs it (not watching at all before 8 000 took arm seeds 4 and 7 from 0.845 and
+    0.905 to 0.167 and 0.639)."""
+    t = cfg.first_recluster
+    while 2 * t <= min(cfg.recluster_every, cfg.window):
+        t *= 2
+    return t
+
+
 class _Done:
     def __init__(self, value: Any) -> None:
         self._value = value
@@ -355,6 +372,8 @@ class Learner(Recall, Snapshots):
         nbrs = self.protos.neighbours(self.config.neighbours) if self.config.neighbours else None
         motor = self.motor_coordinates() if nbrs is not None and self.config.near_cut else None
         recent = self.n_transitions - self.change_at if self.change_at >= 0 else None
+        if recent is not None and self.n_transitions < doubling_end(self.config):
+            recent = None  # a doubling job reads the whole window anew: see doubling_end
         self.change_at = -1
         steady = self._steady(len(states), recent)
         narrow = not steady and self._held(recent) and self.config.narrow_search
