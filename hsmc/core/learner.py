@@ -57,9 +57,15 @@ def doubling_end(cfg: LearnerConfig) -> int:
     jobs needs it (not watching at all before 8 000 took arm seeds 4 and 7 from 0.845 and
     0.905 to 0.167 and 0.639)."""
     t = cfg.first_recluster
-    while 2 * t <= min(cfg.recluster_every, cfg.window):
+    while doubles(t, cfg):
         t *= 2
     return t
+
+
+def doubles(trigger: int, cfg: LearnerConfig) -> bool:
+    """Whether the job triggered at ``trigger`` is followed by one at twice it: early in a
+    stream, while twice it is within both the window and ``recluster_every``."""
+    return 2 * trigger <= min(cfg.recluster_every, cfg.window)
 
 
 class _Done:
@@ -445,7 +451,7 @@ class Learner(Recall, Snapshots):
         cap = max(cfg.window, cfg.recluster_every)  # doubling stops at the window length
         self.interval = min(2 * self.interval, cap) if stable else cfg.recluster_every
         step = self.interval
-        if 2 * pend["trigger"] <= min(cfg.recluster_every, cfg.window):
+        if doubles(pend["trigger"], cfg):
             step = min(pend["trigger"], self.interval)  # early in a stream: at 2x, 4x, ...
         self.next_trigger = pend["trigger"] + step
 

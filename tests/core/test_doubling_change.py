@@ -54,7 +54,9 @@ def test_a_change_after_the_doubling_jobs_keeps_its_look():
     after = [t for t in changes if t > 8000]
     assert after, changes
     looks = [(t, r) for t, r in jobs if r is not None]
-    assert looks and all(t >= 8000 and t - r == after[0] for t, r in looks[:1]), (jobs, after)
+    assert looks, (jobs, after)
+    t, r = looks[0]  # the first look is that change's job, after the doubling ones
+    assert t >= 8000 and t - r == after[0], (jobs, after)
 
 
 def test_resume_with_an_early_change_waiting_for_its_job():
