@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jit import COMPILED, njit
+
 __all__ = ["Estimate", "empty", "assemble", "concat"]
 
 
@@ -104,42 +106,35 @@ def _assemble_compiled(states, move, post, bits, vers, ctxs, start, p_dup) -> Es
                     start_ids[order].astype(np.int64), surprise, version)
 
 
-def _compiled():
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None
-
-    @njit(cache=True, nogil=True)
-    def gather(move, post, order, ctx, vers, bits, s_post, s_ctx, s_ver, dup):  # pragma: no cover
-        # Each sample takes the estimate of the latest transition at or before it (with
-        # the posterior's columns put in id order); samples before the block's first
-        # transition take the estimate in effect before the block.
-        n, k, m = len(move), len(order), ctx.shape[1]
-        posterior = np.empty((n, k))
-        contexts = np.empty((n, m), dtype=np.int64)
-        version = np.empty(n, dtype=np.int64)
-        surprise = np.empty(n)
-        r = -1
-        for i in range(n):
-            if move[i]:
-                r += 1
-            if r < 0:
-                posterior[i] = s_post
-                contexts[i] = s_ctx
-                version[i] = s_ver
-            else:
-                for j in range(k):
-                    posterior[i, j] = post[r, order[j]]
-                contexts[i] = ctx[r]
-                version[i] = vers[r]
-            surprise[i] = bits[r] if move[i] else dup
-        return posterior, contexts, version, surprise
-
-    return gather
+@njit(cache=True, nogil=True)
+def gather(move, post, order, ctx, vers, bits, s_post, s_ctx, s_ver, dup):  # pragma: no cover
+    # Each sample takes the estimate of the latest transition at or before it (with
+    # the posterior's columns put in id order); samples before the block's first
+    # transition take the estimate in effect before the block. (Module level: the
+    # fused per-batch kernel of :mod:`hsmc.core.fast_block` calls it.)
+    n, k, m = len(move), len(order), ctx.shape[1]
+    posterior = np.empty((n, k))
+    contexts = np.empty((n, m), dtype=np.int64)
+    version = np.empty(n, dtype=np.int64)
+    surprise = np.empty(n)
+    r = -1
+    for i in range(n):
+        if move[i]:
+            r += 1
+        if r < 0:
+            posterior[i] = s_post
+            contexts[i] = s_ctx
+            version[i] = s_ver
+        else:
+            for j in range(k):
+                posterior[i, j] = post[r, order[j]]
+            contexts[i] = ctx[r]
+            version[i] = vers[r]
+        surprise[i] = bits[r] if move[i] else dup
+    return posterior, contexts, version, surprise
 
 
-_NB_GATHER = _compiled()
+_NB_GATHER = gather if COMPILED else None
 
 
 def concat(parts: list[Estimate]) -> Estimate:

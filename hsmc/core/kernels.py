@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import COMPILED, njit
+
 __all__ = ["shift_counts", "cusum", "block_update", "COMPILED"]
 
 
@@ -41,67 +43,62 @@ def _cusum_np(start: float, lp: np.ndarray, expect: float, slack: float,
     return level, -1
 
 
-def _compiled():
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return None, None, None
+# Module-level kernels, not closures: numba's on-disk cache finds a kernel that calls
+# them (the fused per-batch path, :mod:`hsmc.core.fast_block`) only when they are globals.
+@njit(cache=True, nogil=True)
+def shift(counts, rows_out, cols_out, rows_in, cols_in):  # pragma: no cover - compiled
+    for t in range(len(rows_out)):
+        counts[rows_out[t], cols_out[t]] -= 1.0
+    for t in range(len(rows_in)):
+        counts[rows_in[t], cols_in[t]] += 1.0
 
-    @njit(cache=True, nogil=True)
-    def shift(counts, rows_out, cols_out, rows_in, cols_in):  # pragma: no cover - compiled
-        for t in range(len(rows_out)):
-            counts[rows_out[t], cols_out[t]] -= 1.0
-        for t in range(len(rows_in)):
-            counts[rows_in[t], cols_in[t]] += 1.0
 
-    @njit(cache=True, nogil=True)
-    def walk(start, lp, expect, slack, threshold):  # pragma: no cover - compiled
-        # Page's recursion from the carried level, one step at a time: the same bits
-        # however the stream is cut into batches (a cumulative sum per batch would not)
-        level = start
-        for t in range(len(lp)):
-            level = level + ((-lp[t] - expect) - slack)
-            level = level if (level > 0.0 or level != level) else 0.0
-            if level > threshold:
-                return level, t
-        return level, -1
+@njit(cache=True, nogil=True)
+def walk(start, lp, expect, slack, threshold):  # pragma: no cover - compiled
+    # Page's recursion from the carried level, one step at a time: the same bits
+    # however the stream is cut into batches (a cumulative sum per batch would not)
+    level = start
+    for t in range(len(lp)):
+        level = level + ((-lp[t] - expect) - slack)
+        level = level if (level > 0.0 or level != level) else 0.0
+        if level > threshold:
+            return level, t
+    return level, -1
 
-    @njit(cache=True, nogil=True)
-    def update(x, states, centers, counts, usage, cap, decay, mean, scale, scaled,
+
+@njit(cache=True, nogil=True)
+def block_step(x, states, centers, counts, usage, cap, decay, mean, scale, scaled,
                limit2):  # pragma: no cover - compiled
-        n, d = x.shape
-        p = centers.shape[0]
-        m = np.zeros(p)
-        sums = np.zeros((p, d))
-        for i in range(n):
-            s = states[i]
-            m[s] += 1.0
+    n, d = x.shape
+    p = centers.shape[0]
+    m = np.zeros(p)
+    sums = np.zeros((p, d))
+    for i in range(n):
+        s = states[i]
+        m[s] += 1.0
+        for j in range(d):
+            sums[s, j] += x[i, j]
+    for s in range(p):
+        c = counts[s] + m[s]
+        counts[s] = c if (c <= cap or c != c) else cap  # np.minimum(c, cap)
+        if m[s] > 0:
             for j in range(d):
-                sums[s, j] += x[i, j]
-        for s in range(p):
-            c = counts[s] + m[s]
-            counts[s] = c if (c <= cap or c != c) else cap  # np.minimum(c, cap)
-            if m[s] > 0:
-                for j in range(d):
-                    centers[s, j] += (sums[s, j] - m[s] * centers[s, j]) / counts[s]
-            usage[s] = usage[s] * decay + m[s]
-        if not limit2 > 0.0:
-            return m, True
-        bound = limit2 * (1.0 - 1e-9)
-        for i in range(n):
-            acc = 0.0
-            for j in range(d):
-                v = (x[i, j] - mean[j]) / scale[j] - scaled[states[i], j]
-                acc += v * v
-            if not acc < bound:
-                return m, False
+                centers[s, j] += (sums[s, j] - m[s] * centers[s, j]) / counts[s]
+        usage[s] = usage[s] * decay + m[s]
+    if not limit2 > 0.0:
         return m, True
+    bound = limit2 * (1.0 - 1e-9)
+    for i in range(n):
+        acc = 0.0
+        for j in range(d):
+            v = (x[i, j] - mean[j]) / scale[j] - scaled[states[i], j]
+            acc += v * v
+        if not acc < bound:
+            return m, False
+    return m, True
 
-    return shift, walk, update
 
-
-_NB_SHIFT, _NB_WALK, _NB_UPDATE = _compiled()
-COMPILED = _NB_SHIFT is not None
+_NB_SHIFT, _NB_WALK, _NB_UPDATE = (shift, walk, block_step) if COMPILED else (None, None, None)
 
 
 def shift_counts(counts: np.ndarray, rows_out: np.ndarray, cols_out: np.ndarray,

@@ -32,6 +32,7 @@ from .config import LearnerConfig
 from .contexts import ContextModels
 from .discretizer import Discretizer, check_channels, sensor_changes
 from .estimate import Estimate, assemble, concat, empty
+from .fast_block import FastBlock
 from .kernels import cusum, shift_counts
 from .learner_state import Snapshots
 from .memory import ContextMemory, Signature
@@ -84,7 +85,7 @@ class InlineExecutor:
         return _Done(fn(*args, **kw))
 
 
-class Learner(Recall, Snapshots):
+class Learner(Recall, Snapshots, FastBlock):
     """Online, hierarchical learner of sensorimotor contexts (see the README).
 
     ``executor`` runs the re-clustering jobs (inline by default; anything with the
@@ -232,9 +233,11 @@ class Learner(Recall, Snapshots):
         cfg = self.config
         p_dup = self.p_dup
         states = self.protos.classify(x)
+        fast = self._fast_block(x, states)  # the usual batch, in one compiled pass
+        if fast is not None:
+            return fast
         prevs = np.concatenate(([self.last_state], states[:-1]))
         move = states != prevs
-        n = len(x)
         mv = np.flatnonzero(move)
         posts, bits, vers, ctxs = [], np.empty(len(mv)), np.empty(len(mv), np.int64), []
         start = self._current_view()
@@ -260,14 +263,19 @@ class Learner(Recall, Snapshots):
             self._append(c, ctx, x[seg] if cfg.rereads else None)
             self.n_transitions += len(seg)
             j = stop
-        self.n_duplicates += int(n - len(mv))
+        self._close_batch(x, states, len(mv))
+        return assemble(states, move, posts, bits, vers, ctxs, start, p_dup, self.n_levels)
+
+    def _close_batch(self, x: np.ndarray, states: np.ndarray, moves: int) -> None:
+        """A batch's transitions are through: count its duplicates, keep its samples for
+        the prototype update, and update at the block boundary."""
+        self.n_duplicates += int(len(states) - moves)
         self.last_state = int(states[-1])
         self._block_x.append(x)
         self._block_s.append(states)
-        self.n_samples += n
-        if self.n_samples % cfg.block == 0:
+        self.n_samples += len(states)
+        if self.n_samples % self.config.block == 0:
             self._end_block()
-        return assemble(states, move, posts, bits, vers, ctxs, start, p_dup, self.n_levels)
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
@@ -314,7 +322,13 @@ class Learner(Recall, Snapshots):
         cfg = self.config
         if not self.watching or not len(lp):
             return  # nothing to watch, or a change is already waiting for its re-clustering
-        level, hit = cusum(self.cusum, lp, self.expect, cfg.change_slack, cfg.change_threshold)
+        self._watched(*cusum(self.cusum, lp, self.expect, cfg.change_slack,
+                             cfg.change_threshold))
+
+    def _watched(self, level: float, hit: int) -> None:
+        """The CUSUM's ``level`` after a segment, or its ``hit`` (the segment's first
+        step above the threshold, -1: none), with ``n_transitions`` at the segment's start."""
+        cfg = self.config
         if hit < 0:
             self.cusum = level
             return

@@ -24,7 +24,9 @@ import warnings
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
+from .jit import COMPILED, njit
 from .kernels import block_update
+from .np_sums import row_sum
 from .scaling import CLIP, FeatureScale
 
 __all__ = ["Prototypes", "nearest"]
@@ -47,8 +49,23 @@ def nearest(x: np.ndarray, centers: np.ndarray, sq: np.ndarray | None = None) ->
     if len(x) > CHUNK:
         return _nearest_chunked(x, centers, sq)
     d = x @ (centers + centers).T
+    if COMPILED and d.flags.c_contiguous:
+        return _argmin_after(sq, d)  # the subtraction and argmin in one pass
     np.subtract(sq, d, out=d)
     return np.argmin(d, axis=1)
+
+
+@njit(cache=True, nogil=True)
+def _argmin_after(sq, d):  # pragma: no cover - compiled
+    # np.argmin(sq - d, axis=1), a row at a time through one buffer (numba's argmin
+    # keeps numpy's rule: the first smallest, a NaN first)
+    n, p = d.shape
+    out, row = np.empty(n, np.int64), np.empty(p)
+    for i in range(n):
+        for j in range(p):
+            row[j] = sq[j] - d[i, j]
+        out[i] = np.argmin(row)
+    return out
 
 
 def _nearest_chunked(x: np.ndarray, centers: np.ndarray, sq: np.ndarray) -> np.ndarray:
@@ -65,6 +82,32 @@ def _nearest_chunked(x: np.ndarray, centers: np.ndarray, sq: np.ndarray) -> np.n
         np.subtract(sq, d, out=d)
         out[a:b] = np.argmin(d, axis=1)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _standardized(x, mean, scale):  # pragma: no cover - compiled
+    # (x - mean) / scale
+    n, d = x.shape
+    z = np.empty((n, d))
+    for i in range(n):
+        for j in range(d):
+            z[i, j] = (x[i, j] - mean[j]) / scale[j]
+    return z
+
+
+@njit(cache=True, nogil=True)
+def _rescaled(centers, mean, scale):  # pragma: no cover - compiled
+    # (centers - mean) / scale and its rows' squared norms, numpy's bits (the norms
+    # summed as numpy sums a row, :func:`hsmc.core.np_sums.row_sum`)
+    p, d = centers.shape
+    z, sq = np.empty((p, d)), np.empty(p)
+    sqr = np.empty((p, d))
+    for i in range(p):
+        for j in range(d):
+            z[i, j] = (centers[i, j] - mean[j]) / scale[j]
+            sqr[i, j] = z[i, j] * z[i, j]
+        sq[i] = row_sum(sqr, i, d)
+    return z, sq
 
 
 class Prototypes:
@@ -131,14 +174,22 @@ class Prototypes:
 
     def _refresh_scale(self) -> None:
         self.mean, self.scale = self.stats.mean, self.stats.scale
-        if self.centers is not None:
+        if self.centers is None:
+            return
+        if COMPILED and self.centers.flags.c_contiguous:  # every block: one pass
+            self._scaled, self._sq = _rescaled(self.centers, self.mean, self.scale)
+        else:
             self._scaled = (self.centers - self.mean) / self.scale
             self._sq = (self._scaled * self._scaled).sum(1)
 
     def classify(self, x: np.ndarray) -> np.ndarray:
         """Nearest prototype of each raw sample, with the current scale."""
-        return nearest((self.stats.winsorize(x) - self.mean) / self.scale, self._scaled,
-                       self._sq)
+        x = self.stats.winsorize(x)
+        if COMPILED and x.ndim == 2 and x.flags.c_contiguous:
+            z = _standardized(x, self.mean, self.scale)  # one pass, the same bits
+        else:
+            z = (x - self.mean) / self.scale
+        return nearest(z, self._scaled, self._sq)
 
     def neighbours(self, m: int) -> np.ndarray:
         """(n, m) the m nearest other prototypes of each, in scaled coordinates (ties by

@@ -58,6 +58,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import COMPILED, njit
+from .np_sums import pairwise_sum
+
 __all__ = ["FeatureScale", "CLIP", "SHRINK", "BURST"]
 
 CLIP = 5.0  # spreads from the mean at which a sample is winsorized
@@ -82,7 +85,12 @@ class FeatureScale:
     def winsorize(self, x: np.ndarray) -> np.ndarray:
         """x with each dimension clipped to [lo, hi]; x itself when nothing is outside, so
         a well-behaved channel keeps its bits (and no copy is made)."""
-        if self.clip <= 0 or not ((x < self.lo) | (x > self.hi)).any():
+        if self.clip <= 0:
+            return x
+        if COMPILED and x.ndim == 2 and x.shape[1] == len(self.lo):
+            if not _outside(x, self.lo, self.hi):  # one pass instead of four
+                return x
+        elif not ((x < self.lo) | (x > self.hi)).any():
             return x
         return np.clip(x, self.lo, self.hi)
 
@@ -124,7 +132,18 @@ class FeatureScale:
         when nothing was clipped). The statistics decay by ``decay`` first."""
         g = self.decay
         if self.clip <= 0:  # the plain moments: one set of sums stands for all three
+            if COMPILED and x.flags.c_contiguous and len(x):  # one pass, the same bits
+                self.n, self.z, self.mean, self.scale = _plain_block(x, float(self.n), self.z,
+                                                                     g)
+                self.kept = self.raw = None
+                self.lo = self.hi = self.mean
+                return
             self._plain(g * self.n + len(x), g * self.z + np.stack([x.sum(0), (x * x).sum(0)]))
+            return
+        if z is x and COMPILED and x.flags.c_contiguous and len(x):  # the usual block
+            (self.n, self.z, self.kept, self.raw, self.mean, self.scale, self.lo,
+             self.hi) = _clean_block(x, float(self.n), self.z, self.kept, self.raw, g,
+                                     self.clip, self.shrink)
             return
         zm, km, rm = self._moments(x, z)
         self._set(g * self.n + len(x), g * self.z + zm, g * self.kept + km, g * self.raw + rm)
@@ -174,3 +193,82 @@ class FeatureScale:
         kept = np.asarray(d["stat_kept"], dtype=float).reshape(3, dim).copy() \
             if "stat_kept" in d else np.vstack([np.full(dim, stat[0]), z])
         self._set(float(stat[0]), z, kept, raw)
+
+
+@njit(cache=True, nogil=True)
+def _outside(x, lo, hi):  # pragma: no cover - compiled
+    # ((x < lo) | (x > hi)).any()
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if x[i, j] < lo[j] or x[i, j] > hi[j]:
+                return True
+    return False
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _max(a, b):  # pragma: no cover - compiled
+    # np.maximum of two floats (a NaN in either is the result)
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True, nogil=True)
+def _column_sums(x):  # pragma: no cover - compiled
+    # x.sum(0) and (x * x).sum(0) in numpy's orders: pairwise down a lone (contiguous)
+    # column, row by row from 0.0 otherwise
+    rows, d = x.shape
+    s, q = np.zeros(d), np.zeros(d)
+    if d == 1:
+        col = np.ascontiguousarray(x[:, 0])
+        s[0] = pairwise_sum(col, 0, rows)
+        q[0] = pairwise_sum(col * col, 0, rows)
+        return s, q
+    for i in range(rows):
+        for j in range(d):
+            v = x[i, j]
+            s[j] += v
+            q[j] += v * v
+    return s, q
+
+
+@njit(cache=True, nogil=True)
+def _plain_block(x, n, z, g):  # pragma: no cover - compiled
+    # FeatureScale.update of the plain moments (clip <= 0) and _plain, in one pass
+    rows, d = x.shape
+    s, q = _column_sums(x)
+    n_new = g * n + rows
+    z2, mean, scale = np.empty((2, d)), np.empty(d), np.empty(d)
+    for j in range(d):
+        z2[0, j], z2[1, j] = g * z[0, j] + s[j], g * z[1, j] + q[j]
+        mean[j] = z2[0, j] / n_new
+        scale[j] = np.sqrt(_max(z2[1, j] / n_new - mean[j] * mean[j], 1e-12))
+    return n_new, z2, mean, scale
+
+
+@njit(cache=True, nogil=True)
+def _clean_block(x, n, z, kept, raw, g, clip, shrink):  # pragma: no cover - compiled
+    # FeatureScale.update of a block nothing was clipped in (``z is x``: _moments' one
+    # set of sums for all three), then _set, in one pass: numpy's column sums (pairwise
+    # down a lone contiguous column, row by row from 0.0 otherwise) and its elementwise
+    # operations in the same order, so the same bits. Returns the fields _set writes.
+    rows, d = x.shape
+    s, q = _column_sums(x)
+    n_new = g * n + rows
+    z2, kept2, raw2 = np.empty((2, d)), np.empty((3, d)), np.empty((2, d))
+    mean, scale = np.empty(d), np.empty(d)
+    lo, hi = np.empty(d), np.empty(d)
+    for j in range(d):
+        z2[0, j], z2[1, j] = g * z[0, j] + s[j], g * z[1, j] + q[j]
+        kept2[0, j] = g * kept[0, j] + float(rows)
+        kept2[1, j], kept2[2, j] = g * kept[1, j] + s[j], g * kept[2, j] + q[j]
+        raw2[0, j], raw2[1, j] = g * raw[0, j] + s[j], g * raw[1, j] + q[j]
+        mean[j] = z2[0, j] / n_new
+        cnt = _max(kept2[0, j], 1e-300)
+        mk = kept2[1, j] / cnt
+        sc = np.sqrt(_max(kept2[2, j] / cnt - mk * mk, 1e-12))
+        if shrink > 0:
+            rmean = raw2[0, j] / n_new
+            sc = _max(sc, np.sqrt(_max(raw2[1, j] / n_new - rmean * rmean, 0.0)) / shrink)
+        scale[j] = sc
+        lo[j] = mean[j] - clip * sc
+        hi[j] = mean[j] + clip * sc
+    return n_new, z2, kept2, raw2, mean, scale, lo, hi

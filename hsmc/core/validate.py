@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import COMPILED, njit
+
 __all__ = ["check_batch"]
 
 
@@ -20,10 +22,27 @@ def _as_matrix(name: str, a) -> np.ndarray:
         raise ValueError(f"{name}: expected a 2-D array (n, dim), got shape {m.shape}")
     if m.shape[1] < 1:
         raise ValueError(f"{name}: dimension must be >= 1")
-    if not np.isfinite(m).all():
+    if not _finite(m):
         bad = int((~np.isfinite(m)).any(axis=1).argmax())
         raise ValueError(f"{name}: non-finite value (NaN or inf) in row {bad}")
     return m
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(m):  # pragma: no cover - compiled
+    # np.isfinite(m).all(), stopping at the first bad value
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            if not np.isfinite(m[i, j]):
+                return False
+    return True
+
+
+def _finite(m: np.ndarray) -> bool:
+    """Whether every value is finite: one compiled pass (every batch asks), or numpy's."""
+    if COMPILED and m.size:
+        return bool(_all_finite(m))
+    return bool(np.isfinite(m).all())
 
 
 def check_batch(motor, sensor, dims: tuple[int, int] | None) -> tuple[np.ndarray, np.ndarray]:
