@@ -1,7 +1,8 @@
 """The library's speed, as figures and ratios measured in one run:
 ``python -m benchmarks.library`` (``make bench`` adds ``--long``).
 
-- ingestion between re-clusterings (default config, translate5, batches of 100);
+- ingestion between re-clusterings (default config, translate5, batches of 100), and the
+  same one sample per call (the fixed cost of a call, which a fleet's messages pay);
 - amortized over a whole 60 000-step run of translate-rotate-3x2 including all its
   re-clusterings (inline);
 - one full re-clustering job on the default (30 000-transition) window, cold and warm,
@@ -55,6 +56,7 @@ def _planted(n_blocks: int, size: int, p_in: float, degree: int, seed: int):
 
 
 JOB_REPEATS = 3
+ONE_SAMPLE_CALLS = 10_000  # single-sample calls timed per pass
 
 
 def _best(job) -> float:
@@ -146,6 +148,15 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
             rates.append((steps - 20000) / _feed(lr, chunk, 20000, steps, batch))
         out["ingest_samples_per_s"] = max(rates)
         out["ingest_samples_per_s_median"] = float(np.median(rates))
+        # the same, one sample per call (a fleet's messages): the per-call fixed cost
+        say("single-sample calls between re-clusterings (2 passes)")
+        one = []
+        for _ in range(2):
+            lr = Learner(LearnerConfig(recluster_every=10**9))
+            _feed(lr, chunk, 0, 20000, batch)
+            one.append(ONE_SAMPLE_CALLS / _feed(lr, chunk, 20000, 20000 + ONE_SAMPLE_CALLS, 1))
+        out["single_sample_calls_per_s"] = max(one)
+        out["single_sample_call_us"] = 1e6 / max(one)
         # spectral step on a planted 4 096-node graph, k = 16
         say("spectral partition of a planted 4 096-node graph")
         g, truth = _planted(16, 256, 0.8, 10, 0)
@@ -201,6 +212,8 @@ ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
      "amortized_1m_samples_per_s", "/s", lambda v: v >= 300_000, ">= 300 000 /s"),
     ("between re-clusterings (translate5, best of 3)", "ingest_samples_per_s", "/s",
      lambda v: v >= 800_000, ">= 800 000 /s"),
+    ("  one sample per call (the fleet row's messages, best of 2)",
+     "single_sample_calls_per_s", "/s", None, "(no target: the per-call cost)"),
     ("RSS from 200 000 to 2 000 000 samples (growth)", "rss_growth", "",
      lambda v: abs(v) <= 0.10, "flat within 10 %"),
 ]
@@ -216,7 +229,8 @@ def table(res: dict) -> str:
             continue
         shown = f"{v:,.0f} {unit}" if unit == "/s" else (f"{v:.3f} {unit}" if unit else
                                                           f"{v:+.1%}")
-        lines.append(f"{what:66s} {shown:>14s}  {target}  {'met' if ok(v) else 'MISSED'}")
+        verdict = "" if ok is None else ("  met" if ok(v) else "  MISSED")
+        lines.append(f"{what:66s} {shown:>14s}  {target}{verdict}")
     if res.get("rss_200k_mib") is not None:
         lines.append(f"{'  RSS at 200 000 / 2 000 000 samples':66s} "
                      f"{res['rss_200k_mib']:.0f} / {res['rss_2m_mib']:.0f} MiB")

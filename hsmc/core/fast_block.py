@@ -32,6 +32,7 @@ from .succession import _jumps
 __all__ = ["FastBlock", "DONE", "SKIP", "UNDERFLOW"]
 
 DONE, SKIP, UNDERFLOW = 0, 1, 2  # the kernel's status: handled, not its batch, underflow
+LN2 = float(np.log(2.0))  # the tracker's nats -> bits, as ``track`` divides by it
 
 
 @njit(cache=True, nogil=True)
@@ -90,14 +91,18 @@ def _append(counts, ring_states, ring_labels, ring_points, total, cur, labels, x
 
 
 @njit(cache=True, nogil=True)
-def batch(prevs, states, x, trans, entry, weights, follows, flat, near, routed, switch,
+def batch(last, states, x, trans, entry, weights, follows, flat, near, routed, switch,
           alpha, commands, ids, maps, order, watching, level, expect, slack, threshold,
-          ln2, p_bits, dup_bits, version, room, counts, ring_states, ring_labels,
+          p_bits, dup_bits, version, room, counts, ring_states, ring_labels,
           ring_points, keep_points, total):  # pragma: no cover - compiled
-    """One segment of the general path's ``_block`` loop, start to end (see the module).
-    Returns (status, posterior, contexts, version, surprise, alpha, level, hit, total);
-    nothing is written unless the status is DONE."""
+    """One segment of the general path's ``_block`` loop, start to end (see the module;
+    ``last``: the state before the batch). Returns (status, posterior, contexts,
+    version, surprise, alpha, level, hit, total); nothing is written unless the status
+    is DONE."""
     n, n_levels = len(states), ids.shape[0]
+    prevs = np.empty(n, np.int64)
+    prevs[0] = last
+    prevs[1:] = states[:-1]
     mv = _moves(prevs, states)
     m = len(mv)
     post = np.empty((n, len(order)))
@@ -117,7 +122,7 @@ def batch(prevs, states, x, trans, entry, weights, follows, flat, near, routed, 
         out, logz, bad = chain(trans, entry, weights, switch, prev, dest, alpha)
     if bad >= 0:
         return UNDERFLOW, post, ctx_out, vers_out, surprise, alpha, level, -1, total
-    lp = logz / ln2  # track's log2
+    lp = logz / LN2  # track's log2
     ctx = np.empty((m, n_levels), np.int64)
     for t in range(m):
         _contexts(out[t], ids, maps, ctx[t])
@@ -156,24 +161,37 @@ class FastBlock:
 
     _fast_key: tuple = (None,)  # the partition and id tables the arrays are of
     _fast_tables: tuple = ()
+    _fast_dup: tuple = (None, 0.0, 0.0)  # p_dup, and its two surprises in bits
 
     def _fast_inputs(self) -> tuple:
         """The partition's arrays as the kernel takes them, built once per partition and
-        id tables (held, so ``is`` compares them: a freed table's id could be reused)."""
+        id tables (held, so ``is`` compares them: a freed table's id could be reused),
+        with the config's constants."""
         part, key = self.partition, self._fast_key
         if key[0] is part and all(t.ids is k for t, k in zip(self.tables, key[1:], strict=False)):
             return self._fast_tables
         tables = [t.ids for t in self.tables]
-        models = part.models
+        models, cfg = part.models, self.config
         routed = models.follow is not None
         follows = models.follows if routed else np.zeros((1, 1, 1))
+        order = np.argsort(tables[0])
         self._fast_tables = (
-            _packed(tables), _packed(part.level_maps), np.argsort(tables[0]),
+            _packed(tables), _packed(part.level_maps), order, tables[0][order].astype(np.int64),
             np.ascontiguousarray(follows, dtype=float), flat_rows(follows),
             (np.ascontiguousarray(models.near, dtype=np.int64) if routed
-             else np.zeros((1, 1), np.int64)), routed)
+             else np.zeros((1, 1), np.int64)), routed, float(models.switch),
+            int(cfg.commands), float(cfg.change_slack), float(cfg.change_threshold),
+            np.zeros((1, 1)))
         self._fast_key = (part, *tables)
         return self._fast_tables
+
+    def _dup_bits(self) -> tuple[float, float]:
+        """log2(1 - p_dup) and -log2(p_dup), the surprises of a move and a duplicate: as
+        ``_block`` computes them, once per value of p_dup (it changes at block ends)."""
+        if self._fast_dup[0] != self.p_dup:
+            self._fast_dup = (self.p_dup, float(np.log2(1.0 - self.p_dup)),
+                              float(-np.log2(self.p_dup)))
+        return self._fast_dup[1], self._fast_dup[2]
 
     def _fast_block(self, x: np.ndarray, states: np.ndarray) -> Estimate | None:
         """The batch through :func:`batch`, or None when it is not the usual batch (the
@@ -185,19 +203,18 @@ class FastBlock:
                 or (win.points is not None) != cfg.rereads
                 or len(self.alpha) != len(self.tables[0].ids)):
             return None
-        ids, maps, order, follows, flat, near, routed = self._fast_inputs()
+        (ids, maps, order, sorted_ids, follows, flat, near, routed, switch, commands, slack,
+         threshold, no_points) = self._fast_inputs()
         models = part.models
-        prevs = np.concatenate(([self.last_state], states[:-1]))
         watching = self.watching
+        p_bits, dup_bits = self._dup_bits()
         status, post, ctx, vers, surprise, alpha, level, hit, total = batch(
-            prevs, states, x, models.trans, models.entry, models.weights, follows, flat,
-            near, routed, float(models.switch), self.alpha, int(cfg.commands), ids, maps,
-            order, watching, float(self.cusum), float(self.expect), float(cfg.change_slack),
-            float(cfg.change_threshold), float(np.log(2.0)), float(np.log2(1.0 - self.p_dup)),
-            float(-np.log2(self.p_dup)), int(self.version),
-            int(self.earliest_trigger - self.n_transitions), self.counts, win.states,
-            win.labels, win.points if win.points is not None else np.zeros((1, 1)),
-            win.points is not None, int(win.total))
+            self.last_state, states, x, models.trans, models.entry, models.weights, follows,
+            flat, near, routed, switch, self.alpha, commands, ids, maps, order, watching,
+            float(self.cusum), float(self.expect), slack, threshold, p_bits, dup_bits,
+            self.version, self.earliest_trigger - self.n_transitions, self.counts,
+            win.states, win.labels, no_points if win.points is None else win.points,
+            win.points is not None, win.total)
         if status == SKIP:
             return None
         if status == UNDERFLOW:
@@ -209,4 +226,4 @@ class FastBlock:
             self._watched(float(level), int(hit))
         self.n_transitions += m
         self._close_batch(x, states, m)
-        return Estimate(states.astype(np.int64), ctx, post, ids[0][order], surprise, vers)
+        return Estimate(states.astype(np.int64), ctx, post, sorted_ids.copy(), surprise, vers)

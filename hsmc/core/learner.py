@@ -150,7 +150,7 @@ class Learner(Recall, Snapshots, FastBlock):
                                                       self.last_rates)
             x = np.hstack([motor, sensor, changes])
         else:
-            x = np.hstack([motor, sensor])
+            x = np.concatenate((motor, sensor), axis=1)  # (np.hstack, without its checks)
         parts = []
         i = 0
         while i < len(x):

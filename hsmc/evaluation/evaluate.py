@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.config import LearnerConfig, config_from_options
-from ..core.learner import Learner
+from ..core.learner import CHANGE_DETECTED, RECLUSTER, Learner
 from ..sim.wall import parse_phases
 from ..sim.worlds import is_wall, make_world, world_names
 from . import openworld
@@ -153,6 +153,7 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         "eta2_top": eta_squared(ctx[h, -1], chunk.d[h]) if continuous else None,
         "samples_per_s": total / elapsed,
         "motor": motor_kind,
+        **_job_counts(learner.pop_events()),
     }
     run.update(_open_world(truth, ctx, world_cfg, h, continuous))
     run.update(comparison_columns(
@@ -162,6 +163,14 @@ def evaluate_run(spec: RunSpec, learner_config: LearnerConfig | None = None) -> 
         starts = world_cfg.phase_starts() if world_cfg is not None and world_cfg.phases else ()
         run["trace"] = trace_of_parts(parts, total - steps, spec.trace_every, truth, starts)
     return run
+
+
+def _job_counts(events: list[dict]) -> dict:
+    """How often the run's change detector fired and how many partitions took effect
+    (all passes): a stationary world's detections are false alarms, and each costs a
+    sooner job, which is what the speed of a run is made of."""
+    return {"changes_detected": sum(e["kind"] == CHANGE_DETECTED for e in events),
+            "reclusterings": sum(e["kind"] == RECLUSTER for e in events)}
 
 
 def _world(spec: RunSpec):

@@ -26,6 +26,8 @@ def test_eval_takes_a_schedule_and_reports_latency_and_recall():
     assert set(run["confirmed_latency"]) == {"2", "3"}
     assert run["id_recall"] is not None and 0.0 <= run["id_recall"] <= 1.0
     assert run["ari_last_phase"] is not None
+    # two changes, each seen by the detector (4 detections and 5 partitions measured)
+    assert run["changes_detected"] >= 2 and run["reclusterings"] >= 4
 
 
 def test_a_schedule_of_one_phase_is_a_stationary_world():
@@ -34,6 +36,7 @@ def test_a_schedule_of_one_phase_is_a_stationary_world():
     assert run["steps"] == 4000
     assert run["ari_last_phase"] is None and run["id_recall"] is None
     assert len(run["ari_curve"]) == 2
+    assert run["changes_detected"] == 0  # nothing changed, and the detector kept quiet
 
 
 def test_a_run_too_short_for_the_reference_models_reports_none():
