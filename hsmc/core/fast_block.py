@@ -105,11 +105,11 @@ def batch(last, states, x, trans, entry, weights, follows, flat, near, routed, s
     prevs[1:] = states[:-1]
     mv = _moves(prevs, states)
     m = len(mv)
-    post = np.empty((n, len(order)))
-    ctx_out = np.empty((n, n_levels), np.int64)
-    vers_out, surprise = np.empty(n, np.int64), np.empty(n)
+    # what a batch that is not DONE returns in place of the estimates (no rows)
+    none_f, none_i = np.empty((0, len(order))), np.empty((0, n_levels), np.int64)
+    none_v, none_s = np.empty(0, np.int64), np.empty(0)
     if m == 0 or m > room or m >= len(ring_states):
-        return SKIP, post, ctx_out, vers_out, surprise, alpha, level, -1, total
+        return SKIP, none_f, none_i, none_v, none_s, alpha, level, -1, total
     prev, cur = np.empty(m, np.int64), np.empty(m, np.int64)
     for t in range(m):
         prev[t], cur[t] = prevs[mv[t]], states[mv[t]]
@@ -121,7 +121,7 @@ def batch(last, states, x, trans, entry, weights, follows, flat, near, routed, s
     else:
         out, logz, bad = chain(trans, entry, weights, switch, prev, dest, alpha)
     if bad >= 0:
-        return UNDERFLOW, post, ctx_out, vers_out, surprise, alpha, level, -1, total
+        return UNDERFLOW, none_f, none_i, none_v, none_s, alpha, level, -1, total
     lp = logz / LN2  # track's log2
     ctx = np.empty((m, n_levels), np.int64)
     for t in range(m):
