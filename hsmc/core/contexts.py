@@ -30,16 +30,17 @@ from functools import cached_property
 
 import numpy as np
 
+from .cell_kernels import estimate_cells
 from .em_kernels import (
     COMPILED,
     estimate_step,
     loo_step,
-    neighbour_arrays,
     posterior_follow,
     posterior_step,
 )
 from .em_work import EMWork
 from .landing import landing_factor, occupancy
+from .pooling import neighbour_arrays
 from .recursion import backward, filter_chain, forward, forward_mixes
 from .succession import JUMP, follow_pair, jump_route, posterior_routed, succession, together
 
@@ -207,6 +208,7 @@ def estimate_models(
     compiled: bool = True,
     follow: np.ndarray | None = None,
     work: EMWork | None = None,
+    cells: np.ndarray | None = None,
 ) -> ContextModels:
     """M-step: smoothed models from (soft) assignments of the window's transitions.
 
@@ -218,12 +220,23 @@ def estimate_models(
     commands); with it the compiled M-step runs (same bits). ``follow``: the succession
     matrix the models keep; it needs ``neighbours``, which tell a jump from a local move.
     ``work``: the fit's arrays (:class:`hsmc.core.em_work.EMWork`), the compiled step's
-    scratch.
+    scratch. ``cells``: sorted flat cells ``i * P + j``, the only ones of ``trans`` the
+    caller reads (a held-out score's spans): with the compiled step in position mode,
+    ``trans`` is exact there and undefined elsewhere, and lives in ``work`` when given.
     """
     if follow is not None and neighbours is None:
         raise ValueError("estimate_models: a succession matrix (follow) needs neighbours, "
                          "which tell a jump from a local move")
     w = np.asarray(weights, dtype=float)
+    if (cells is not None and index is not None and compiled and COMPILED and len(cur) > 0
+            and commands == 1):
+        out = work.counts if work is not None else np.empty((n_states, n_states, len(w)))
+        trans, entry = estimate_cells(index, stay_resp, occ_resp, cells, out,
+                                      trans_prior=trans_prior, entry_prior=entry_prior,
+                                      nb_prior=nb_prior)
+        return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
+                             switch=float(switch), commands=1, follow=follow,
+                             near=None if follow is None else neighbours)
     if index is not None and compiled and COMPILED and len(cur) > 0:
         trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
                                      entry_prior=entry_prior, nb_prior=nb_prior, work=work)
@@ -269,6 +282,7 @@ class EMIndex:
         self.commands = commands
         self.neighbours = neighbours
         self.landing: np.ndarray | None = None  # (R, P), see landing_rows
+        self.first_pair: np.ndarray | None = None  # (P + 1,), see pooling.row_pairs
         self.nb = neighbour_matrix(neighbours, n_states)
         self.pair_cell = np.zeros(self.n_pairs, dtype=np.int64)  # flat (prev, cur) cell
         self.pair_cell[self.pair] = self.prev * n_states + self.cur
@@ -423,6 +437,7 @@ def fit_models(
     follow_mix: float | None = None,
     work: EMWork | None = None,
     landing_mix: float = 0.0,
+    cells: np.ndarray | None = None,
 ) -> tuple[ContextModels, np.ndarray, float]:
     """EM for the sticky switching model, seeded by hard labels in 0..k-1 (-1 = unknown).
 
@@ -439,6 +454,8 @@ def fit_models(
     posteriors are then its ``gamma``); None: new ones for this fit. ``landing_mix``: the
     share of a switch's landing at a jump that one chain's row from the state left decides
     (:func:`landing_factor`, ``LearnerConfig.switch_landing``); 0: by occupancy alone.
+    ``cells``: the only cells of ``trans`` the caller reads (see :func:`estimate_models`;
+    a held-out score's), so the closing M-step skips the others.
     """
     k = int(labels.max()) + 1
     resp = np.zeros((len(cur), k))
@@ -505,7 +522,7 @@ def fit_models(
     models = estimate_models(
         prev, cur, stay_resp, occ, n_states, switch=switch, weights=weights,
         neighbours=neighbours, commands=commands, index=index, compiled=compiled,
-        follow=follow, work=work, **priors
+        follow=follow, work=work, cells=cells, **priors
     )
     if land is not None:
         models = replace(models, landing=land, landing_mix=float(landing_mix),
@@ -523,6 +540,8 @@ def load_kernels() -> None:
     for mix in (None, 0.1):
         models, _, _ = fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1,
                                   neighbours=nbrs, follow_mix=mix)
+        fit_models(states[:-1], states[1:], np.arange(n) // 32, p, n_iter=1,  # a score's
+                   neighbours=nbrs, follow_mix=mix, cells=np.array([1, p + 2]))
         # the tracker's per-sample filter (flat, or with the models' succession routes)
         filter_chain(models.trans, models.entry, models.weights, models.switch, states[:-1],
                      states[1:], models.weights, True, models.routes(states[:-1], states[1:]))

@@ -29,10 +29,10 @@ import numpy as np
 from .em_work import EMWork, empty_rows
 from .jit import COMPILED, njit
 from .np_sums import outer_sums, pairwise_sum, row_sum, row_sums
+from .pooling import pooled_cells, pooled_pairs, row_pairs, scatter_rows
 from .recursion import flat_rows
 
-__all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow",
-           "posterior_step", "COMPILED"]
+__all__ = ["estimate_step", "loo_step", "posterior_follow", "posterior_step", "COMPILED"]
 
 
 # Module-level kernels (not closures): numba's on-disk cache finds a kernel that calls
@@ -41,12 +41,15 @@ __all__ = ["estimate_step", "loo_step", "neighbour_arrays", "posterior_follow",
 
 @njit(cache=True, nogil=True)
 def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-           entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot,
-           tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
+           entry_prior, commands, pooled, pooled_q, pooled_den, leave, nb_prior, pair_tot,
+           rows_tot, tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover
     # ``leave[i, c]``: 1 - entry_i (clipped), ``pooled_den[i, c]``: the pooled row's
-    # denominator; per row, not per transition (one division less per element)
+    # denominator; per row, not per transition (one division less per element). The
+    # pooled counts of a transition's cell: ``pooled_q[pair]`` (position mode) or
+    # ``pooled[i, j]`` (command rows)
     n, k = stay_resp.shape
-    has_nb = pooled.shape[0] > 0
+    by_pair = pooled_q.shape[0] > 0
+    has_nb = by_pair or pooled.shape[0] > 0
     for t in range(n):
         i, j, q = prev[t], cur[t], pair[t]
         for c in range(k):
@@ -58,7 +61,8 @@ def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, g
                 (occ_tot[c] - o) + entry_prior)
             back = entry_j if commands > 1 else entry_j / leave[i, c]
             if has_nb:
-                back = (pooled[i, j, c] + nb_prior * back) / pooled_den[i, c]
+                near = pooled_q[q, c] if by_pair else pooled[i, j, c]
+                back = (near + nb_prior * back) / pooled_den[i, c]
             if commands > 1:
                 g_ij = pair_tot[q] - tot[t]
                 g_i = rows_tot[i] - tot[t]
@@ -86,91 +90,25 @@ def _k_leave(occ, occ_tot, glob, entry_prior):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _k_scatter(idx, vals, out):  # pragma: no cover - compiled
-    # sums of the rows of vals grouped by idx, added in transition order: the bits of
-    # the sparse indicator product (whose rows hold their transitions in that order)
-    for t in range(len(idx)):
-        i = idx[t]
-        for c in range(vals.shape[1]):
-            out[i, c] += vals[t, c]
-
-
-@njit(cache=True, nogil=True)
-def _k_csr_apply(ptr, idx, val, x):  # pragma: no cover - compiled
-    # scipy's csr_matvecs: A @ x for a dense (n, m) x, rows accumulated from zero
-    out = np.zeros((len(ptr) - 1, x.shape[1]))
-    for i in range(len(ptr) - 1):
-        for jj in range(ptr[i], ptr[i + 1]):
-            j, a = idx[jj], val[jj]
-            for col in range(x.shape[1]):
-                out[i, col] += a * x[j, col]
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _k_first_pairs(pair_cell, p, n_rows):  # pragma: no cover - compiled
-    # the pairs (sorted by cell, so by row) of row m are first[m]:first[m + 1]
-    first = np.empty(n_rows + 1, np.int64)
-    q = 0
-    for m in range(n_rows + 1):
-        while q < len(pair_cell) and pair_cell[q] // p < m:
-            q += 1
-        first[m] = q
-    return first
-
-
-@njit(cache=True, nogil=True)
-def _k_pooled_counts(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
-                  t_ptr, t_row, t_val, out):  # pragma: no cover - compiled
-    # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours, written
-    # into ``out`` (n_rows, P, k)
-    k, p = pair_sum.shape[1], n_states
-    if commands == 1:
-        # A @ counts touching only the observed pairs, one row i at a time (its slab
-        # of ``out`` stays in cache): for each neighbour m of i in A's row order, the
-        # observed pairs (m, j) add to cell (i, j). Each cell adds its terms in A's row
-        # order, and a skipped zero term would have added +0.0: csr_apply's bits
-        first = _k_first_pairs(pair_cell, p, n_rows)
-        col = pair_cell % p
-        for i in range(n_rows):
-            out[i] = 0.0
-            for e in range(ptr[i], ptr[i + 1]):
-                m, a = idx[e], val[e]
-                for q in range(first[m], first[m + 1]):
-                    j = col[q]
-                    for c in range(k):
-                        out[i, j, c] += a * pair_sum[q, c]
-        return out
-    counts = np.zeros((n_rows * p, k))
-    for q in range(len(pair_cell)):
-        for c in range(k):
-            counts[pair_cell[q], c] = pair_sum[q, c]
-    flat = counts.reshape(p, commands, p * k)
-    per_state = outer_sums(flat)  # (P, P k)
-    near = per_state + _k_csr_apply(ptr, idx, val, per_state)
-    out3 = out.reshape(p, commands, p * k)
-    for s in range(p):
-        for u in range(commands):
-            for col in range(p * k):
-                out3[s, u, col] = near[s, col] - flat[s, u, col]
-    return out
-
-
-@njit(cache=True, nogil=True)
 def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
-             has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
+             has_nb, pair_cell, first, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
              entry_prior, trans_prior, nb_prior, out_stay, out_sw,
              pooled):  # pragma: no cover - compiled
-    # contexts.loo_factors (compiled): the sums, the pooled counts (into ``pooled``) and
-    # the factors (into ``out_stay``, ``out_sw``)
+    # contexts.loo_factors (compiled): the sums, the pooled counts (at the observed pairs
+    # in position mode, ``first``: each row's pairs; into ``pooled`` with command rows)
+    # and the factors (into ``out_stay``, ``out_sw``)
     n, k = stay_resp.shape
     p = len(glob)
     pair_sum, rows, occ = np.zeros((n_pairs, k)), np.zeros((n_rows, k)), np.zeros((p, k))
-    _k_scatter(pair, stay_resp, pair_sum)
-    _k_scatter(prev, stay_resp, rows)
-    _k_scatter(cur, occ_resp, occ)
-    if has_nb:
-        _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
+    scatter_rows(pair, stay_resp, pair_sum)
+    scatter_rows(prev, stay_resp, rows)
+    scatter_rows(cur, occ_resp, occ)
+    pooled_q = np.zeros((0, k))
+    if has_nb and commands == 1:
+        pooled_q, pooled_den = pooled_pairs(pair_sum, pair_cell, first, ptr, idx, val,
+                                               nb_prior, p)
+    elif has_nb:
+        pooled_cells(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
                          t_row, t_val, pooled)
         pooled_den = outer_sums(pooled) + nb_prior  # (the same adds, once per row)
     else:
@@ -182,8 +120,8 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
     occ_tot = outer_sums(occ.reshape(1, p, k))[0]
     leave = _k_leave(occ, occ_tot, glob, entry_prior) if commands == 1 else np.zeros((0, 0))
     _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-        entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot, tot,
-        trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
+        entry_prior, commands, pooled, pooled_q, pooled_den, leave, nb_prior, pair_tot,
+        rows_tot, tot, trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
     return out_stay, out_sw
 
 
@@ -247,8 +185,8 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
     n, k = stay_resp.shape
     p = len(glob)
     pair_sum, occ = np.zeros((n_pairs, k)), np.zeros((p, k))
-    _k_scatter(pair, stay_resp, pair_sum)
-    _k_scatter(cur, occ_resp, occ)
+    scatter_rows(pair, stay_resp, pair_sum)
+    scatter_rows(cur, occ_resp, occ)
     counts3[:] = 0.0
     counts = counts3.reshape(n_rows * p, k)
     for q in range(n_pairs):
@@ -274,7 +212,7 @@ def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp
                 for c in range(k):
                     back[i, j, c] = back[i, j, c] / norm[i, c]
     if has_nb:
-        _k_pooled_counts(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
+        pooled_cells(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
                          t_row, t_val, pooled)
         pooled_rows = outer_sums(pooled)
         for i in range(n_rows):
@@ -321,9 +259,10 @@ def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
     else:
         w = np.asarray(weights, dtype=float)
         sw_w = float(switch) * (w / w.sum())
+    first = row_pairs(ix) if ix.commands == 1 else np.zeros(1, np.int64)
     return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
                        ix.glob, int(ix.commands), c(stay_resp, dtype=float),
-                       c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
+                       c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell, first,
                        *ix.nb_arrays, float(switch), c(sw_w),
                        float(entry_prior), float(trans_prior), float(nb_prior), *out)
 
@@ -345,21 +284,6 @@ def estimate_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, trans_prio
                             ix.nb is not None, ix.pair_cell, *ix.nb_arrays,
                             float(entry_prior), float(trans_prior), float(nb_prior),
                             *scratch)
-
-
-def neighbour_arrays(nb) -> tuple[np.ndarray, ...]:
-    """The neighbours' CSR matrix as the kernels read it: its rows (indptr, indices, data)
-    and its columns (the same, of its transpose). Empty without neighbours."""
-    if nb is None:
-        e = (np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0))
-        return e + e
-    if not nb.has_canonical_format:  # the sparse pooling relies on sorted, summed rows
-        nb = nb.copy()
-        nb.sum_duplicates()
-    t = nb.T.tocsr()
-    t.sort_indices()
-    return (nb.indptr.astype(np.int64), nb.indices.astype(np.int64), nb.data,
-            t.indptr.astype(np.int64), t.indices.astype(np.int64), t.data)
 
 
 def posterior_step(alpha: np.ndarray, logz: np.ndarray, beta: np.ndarray, a0: np.ndarray,

@@ -32,13 +32,14 @@ def dense(labels: np.ndarray) -> np.ndarray:
 
 def fit_labels(prev, cur, labels, n_states: int, p: LearnerConfig, n_iter: int | None = None,
                nbrs: np.ndarray | None = None, index: EMIndex | None = None,
-               work: EMWork | None = None):
+               work: EMWork | None = None, cells: np.ndarray | None = None):
     """EM of the switching model seeded by ``labels``, with the learner's priors
-    (``work``: the fit's arrays, see :func:`hsmc.core.contexts.fit_models`)."""
+    (``work``: the fit's arrays, ``cells``: the only cells of ``trans`` read, see
+    :func:`hsmc.core.contexts.fit_models`)."""
     return fit_models(prev, cur, labels, n_states, n_iter=n_iter or p.em_iter,
                       trans_prior=p.row_prior, entry_prior=p.entry_prior, neighbours=nbrs,
                       commands=p.commands, index=index, follow_mix=p.follow_mix, work=work,
-                      landing_mix=p.switch_landing if p.commands == 1 else 0.0)
+                      landing_mix=p.switch_landing if p.commands == 1 else 0.0, cells=cells)
 
 
 def folds(n: int, chunk: int = 250, budget: int | None = None,
@@ -116,6 +117,9 @@ class Scorer:
         self.train, self.spans = folds(len(self.cur), budget=budget, recent=recent or 0)
         self.test = (np.concatenate([np.arange(a, b) for a, b in self.spans]) if self.spans
                      else np.zeros(0, np.int64))  # the held-out transitions, in score order
+        # the model cells the spans read: a fit for a score estimates these alone
+        self.cells = (np.unique(self.prev[self.test] * n_states + self.dest[self.test])
+                      if p.commands == 1 else None)
         self._index: EMIndex | None = None
         self._memo: dict[bytes, np.ndarray] = {}
         self._work = WorkPool()  # the fits' arrays, reused fit after fit
@@ -141,5 +145,6 @@ class Scorer:
         with self._work.lease(index, int(lab.max()) + 1) as work:  # (posteriors unused)
             models, _, _ = fit_labels(prev[train], cur[train], lab, self.n_states, p,
                                       n_iter=p.em_iter_search, nbrs=self.neighbours,
-                                      index=index, work=work)
-        return _spans_loglik(models, prev, self.dest, self.spans, self._route)
+                                      index=index, work=work, cells=self.cells)
+            # read inside the lease: the models' rows live in the workspace
+            return _spans_loglik(models, prev, self.dest, self.spans, self._route)

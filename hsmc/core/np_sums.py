@@ -13,7 +13,8 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["axis1_sums", "block_sum", "outer_sums", "pairwise_sum", "row_sum", "row_sums"]
+__all__ = ["axis1_sums", "block_sum", "outer_sums", "pairwise_sum", "plane_sum", "row_sum",
+           "row_sums"]
 
 
 @njit(cache=True, nogil=True)
@@ -123,6 +124,21 @@ def outer_sums(x):  # pragma: no cover - compiled
             for q in range(c):
                 out[i, q] += x[i, j, q]
     return out
+
+
+@njit(cache=True, nogil=True)
+def plane_sum(x, out):  # pragma: no cover - compiled
+    # one row of outer_sums: x (b, c) summed over b into out (c,), as x[None].sum(axis=1)
+    # (a kernel working on one row of an (a, b, c) array at a time keeps its bits)
+    b, c = x.shape
+    if c == 1:
+        out[0] = pairwise_sum(np.ascontiguousarray(x[:, 0]), 0, b)
+        return
+    for q in range(c):
+        out[q] = 0.0
+    for j in range(b):
+        for q in range(c):
+            out[q] += x[j, q]
 
 
 def axis1_sums(x: np.ndarray) -> np.ndarray:
