@@ -69,11 +69,20 @@ def _best(job) -> float:
     return min(times)
 
 
-def _feed(learner: Learner, chunk, start: int, stop: int, batch: int) -> float:
-    t0 = time.perf_counter()
+def _feed_timed(learner: Learner, chunk, start: int, stop: int,
+                batch: int) -> tuple[float, float]:
+    """Wall and process CPU seconds of feeding ``chunk[start:stop]`` in batches: on a
+    shared machine the wall time moves with the other jobs' load (a run here read 335 000
+    and 720 000 samples/s of the same code, 675 000 and 721 000 per CPU-second), the CPU
+    time with the code."""
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(start, stop, batch):
         learner.learn_many(chunk.motor[i : i + batch], chunk.sensor[i : i + batch])
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _feed(learner: Learner, chunk, start: int, stop: int, batch: int) -> float:
+    return _feed_timed(learner, chunk, start, stop, batch)[0]
 
 
 def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
@@ -139,15 +148,18 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         out["recluster_window_transitions"] = int(len(states) - 1)
         # between re-clusterings: after the first partition, none due in the timed part;
         # best of three passes (the machine is shared: the best is the least disturbed)
-        rates = []
+        rates, cpu_rates = [], []
         chunk = WallWorld(preset("translate5"), seed=0).step(steps)
         say("ingestion between re-clusterings (3 passes)")
         for _ in range(3):
             lr = Learner(LearnerConfig(recluster_every=10**9))
             _feed(lr, chunk, 0, 20000, batch)
-            rates.append((steps - 20000) / _feed(lr, chunk, 20000, steps, batch))
+            wall, cpu = _feed_timed(lr, chunk, 20000, steps, batch)
+            rates.append((steps - 20000) / wall)
+            cpu_rates.append((steps - 20000) / cpu)
         out["ingest_samples_per_s"] = max(rates)
         out["ingest_samples_per_s_median"] = float(np.median(rates))
+        out["ingest_cpu_samples_per_s"] = max(cpu_rates)
         # the same, one sample per call (a fleet's messages): the per-call fixed cost
         say("single-sample calls between re-clusterings (2 passes)")
         one = []
@@ -212,6 +224,8 @@ ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
      "amortized_1m_samples_per_s", "/s", lambda v: v >= 300_000, ">= 300 000 /s"),
     ("between re-clusterings (translate5, best of 3)", "ingest_samples_per_s", "/s",
      lambda v: v >= 800_000, ">= 800 000 /s"),
+    ("  the same per CPU-second of this process (the shared machine's load aside)",
+     "ingest_cpu_samples_per_s", "/s", None, "(no target: the code's own speed)"),
     ("  one sample per call (the fleet row's messages, best of 2)",
      "single_sample_calls_per_s", "/s", None, "(no target: the per-call cost)"),
     ("RSS from 200 000 to 2 000 000 samples (growth)", "rss_growth", "",

@@ -29,7 +29,7 @@ import numpy as np
 from .em_work import EMWork, empty_rows
 from .jit import COMPILED, njit
 from .np_sums import outer_sums, pairwise_sum, row_sum, row_sums
-from .pooling import pooled_cells, pooled_pairs, row_pairs, scatter_rows
+from .pooling import pooled_cells, scatter_rows
 from .recursion import flat_rows
 
 __all__ = ["estimate_step", "loo_step", "posterior_follow", "posterior_step", "COMPILED"]
@@ -41,15 +41,12 @@ __all__ = ["estimate_step", "loo_step", "posterior_follow", "posterior_step", "C
 
 @njit(cache=True, nogil=True)
 def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-           entry_prior, commands, pooled, pooled_q, pooled_den, leave, nb_prior, pair_tot,
-           rows_tot, tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover
+           entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot,
+           tot, trans_prior, keep, sw_w, out_stay, out_sw):  # pragma: no cover - compiled
     # ``leave[i, c]``: 1 - entry_i (clipped), ``pooled_den[i, c]``: the pooled row's
-    # denominator; per row, not per transition (one division less per element). The
-    # pooled counts of a transition's cell: ``pooled_q[pair]`` (position mode) or
-    # ``pooled[i, j]`` (command rows)
+    # denominator; per row, not per transition (one division less per element)
     n, k = stay_resp.shape
-    by_pair = pooled_q.shape[0] > 0
-    has_nb = by_pair or pooled.shape[0] > 0
+    has_nb = pooled.shape[0] > 0
     for t in range(n):
         i, j, q = prev[t], cur[t], pair[t]
         for c in range(k):
@@ -61,8 +58,7 @@ def _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, g
                 (occ_tot[c] - o) + entry_prior)
             back = entry_j if commands > 1 else entry_j / leave[i, c]
             if has_nb:
-                near = pooled_q[q, c] if by_pair else pooled[i, j, c]
-                back = (near + nb_prior * back) / pooled_den[i, c]
+                back = (pooled[i, j, c] + nb_prior * back) / pooled_den[i, c]
             if commands > 1:
                 g_ij = pair_tot[q] - tot[t]
                 g_i = rows_tot[i] - tot[t]
@@ -91,23 +87,18 @@ def _k_leave(occ, occ_tot, glob, entry_prior):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
-             has_nb, pair_cell, first, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
+             has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, switch, sw_w,
              entry_prior, trans_prior, nb_prior, out_stay, out_sw,
              pooled):  # pragma: no cover - compiled
-    # contexts.loo_factors (compiled): the sums, the pooled counts (at the observed pairs
-    # in position mode, ``first``: each row's pairs; into ``pooled`` with command rows)
-    # and the factors (into ``out_stay``, ``out_sw``)
+    # contexts.loo_factors (compiled): the sums, the pooled counts (into ``pooled``) and
+    # the factors (into ``out_stay``, ``out_sw``)
     n, k = stay_resp.shape
     p = len(glob)
     pair_sum, rows, occ = np.zeros((n_pairs, k)), np.zeros((n_rows, k)), np.zeros((p, k))
     scatter_rows(pair, stay_resp, pair_sum)
     scatter_rows(prev, stay_resp, rows)
     scatter_rows(cur, occ_resp, occ)
-    pooled_q = np.zeros((0, k))
-    if has_nb and commands == 1:
-        pooled_q, pooled_den = pooled_pairs(pair_sum, pair_cell, first, ptr, idx, val,
-                                               nb_prior, p)
-    elif has_nb:
+    if has_nb:
         pooled_cells(pair_sum, pair_cell, n_rows, p, commands, ptr, idx, val, t_ptr,
                          t_row, t_val, pooled)
         pooled_den = outer_sums(pooled) + nb_prior  # (the same adds, once per row)
@@ -120,8 +111,8 @@ def _k_loo_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ
     occ_tot = outer_sums(occ.reshape(1, p, k))[0]
     leave = _k_leave(occ, occ_tot, glob, entry_prior) if commands == 1 else np.zeros((0, 0))
     _k_loo(pair, prev, cur, pair_sum, rows, occ, occ_tot, stay_resp, occ_resp, glob,
-        entry_prior, commands, pooled, pooled_q, pooled_den, leave, nb_prior, pair_tot,
-        rows_tot, tot, trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
+        entry_prior, commands, pooled, pooled_den, leave, nb_prior, pair_tot, rows_tot, tot,
+        trans_prior, 1.0 - switch, sw_w, out_stay, out_sw)
     return out_stay, out_sw
 
 
@@ -259,10 +250,9 @@ def loo_step(ix, stay_resp: np.ndarray, occ_resp: np.ndarray, *, switch: float,
     else:
         w = np.asarray(weights, dtype=float)
         sw_w = float(switch) * (w / w.sum())
-    first = row_pairs(ix) if ix.commands == 1 else np.zeros(1, np.int64)
     return _k_loo_step(ix.pair, ix.prev, ix.cur, ix.n_pairs, ix.n_states * ix.commands,
                        ix.glob, int(ix.commands), c(stay_resp, dtype=float),
-                       c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell, first,
+                       c(occ_resp, dtype=float), ix.nb is not None, ix.pair_cell,
                        *ix.nb_arrays, float(switch), c(sw_w),
                        float(entry_prior), float(trans_prior), float(nb_prior), *out)
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import njit
-from .np_sums import outer_sums, plane_sum
+from .np_sums import outer_sums
 
 __all__ = ["csr_apply", "first_pairs", "neighbour_arrays", "pool_row", "pooled_cells",
-           "pooled_pairs", "row_pairs", "scatter_rows"]
+           "row_pairs", "scatter_rows"]
 
 
 @njit(cache=True, nogil=True)
@@ -54,6 +54,19 @@ def first_pairs(pair_cell, p, n_rows):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def pool_row(i, pair_sum, col, first, ptr, idx, val, row):  # pragma: no cover - compiled
+    # row i of pooled_cells (position mode) into ``row`` (P, k): for each neighbour m
+    # of i in A's row order, the observed pairs (m, j) add to cell j
+    row[:] = 0.0
+    for e in range(ptr[i], ptr[i + 1]):
+        m, a = idx[e], val[e]
+        for q in range(first[m], first[m + 1]):
+            j = col[q]
+            for c in range(pair_sum.shape[1]):
+                row[j, c] += a * pair_sum[q, c]
+
+
+@njit(cache=True, nogil=True)
 def pooled_cells(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
                   t_ptr, t_row, t_val, out):  # pragma: no cover - compiled
     # EMIndex.pooled_counts: the pair counts pooled over each row's neighbours, written
@@ -67,13 +80,7 @@ def pooled_cells(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
         first = first_pairs(pair_cell, p, n_rows)
         col = pair_cell % p
         for i in range(n_rows):
-            out[i] = 0.0
-            for e in range(ptr[i], ptr[i + 1]):
-                m, a = idx[e], val[e]
-                for q in range(first[m], first[m + 1]):
-                    j = col[q]
-                    for c in range(k):
-                        out[i, j, c] += a * pair_sum[q, c]
+            pool_row(i, pair_sum, col, first, ptr, idx, val, out[i])
         return out
     counts = np.zeros((n_rows * p, k))
     for q in range(len(pair_cell)):
@@ -88,42 +95,6 @@ def pooled_cells(pair_sum, pair_cell, n_rows, n_states, commands, ptr, idx, val,
             for col in range(p * k):
                 out3[s, u, col] = near[s, col] - flat[s, u, col]
     return out
-
-
-@njit(cache=True, nogil=True)
-def pool_row(i, pair_sum, col, first, ptr, idx, val, row):  # pragma: no cover - compiled
-    # row i of pooled_cells (position mode) into ``row`` (P, k): for each neighbour m
-    # of i in A's row order, the observed pairs (m, j) add to cell j
-    row[:] = 0.0
-    for e in range(ptr[i], ptr[i + 1]):
-        m, a = idx[e], val[e]
-        for q in range(first[m], first[m + 1]):
-            j = col[q]
-            for c in range(pair_sum.shape[1]):
-                row[j, c] += a * pair_sum[q, c]
-
-
-@njit(cache=True, nogil=True)
-def pooled_pairs(pair_sum, pair_cell, first, ptr, idx, val, nb_prior,
-                    n_states):  # pragma: no cover - compiled
-    # position mode: pooled_cells one row at a time (a scratch row in cache instead
-    # of the (P, P, k) array), kept at the observed pairs only, which are all that the
-    # leave-one-out factors read, and each row's denominator outer_sums(pooled) +
-    # nb_prior: the same adds in the same order
-    n_pairs, k = pair_sum.shape
-    p = n_states
-    col = pair_cell % p
-    at_pair, den = np.empty((n_pairs, k)), np.empty((p, k))
-    row, total = np.empty((p, k)), np.empty(k)
-    for i in range(p):
-        pool_row(i, pair_sum, col, first, ptr, idx, val, row)
-        plane_sum(row, total)
-        for c in range(k):
-            den[i, c] = total[c] + nb_prior
-        for q in range(first[i], first[i + 1]):
-            for c in range(k):
-                at_pair[q, c] = row[col[q], c]
-    return at_pair, den
 
 
 def row_pairs(ix) -> np.ndarray:

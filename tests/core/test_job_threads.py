@@ -3,6 +3,7 @@
 scores that run beside the candidate k (the contexts in effect, fresh contexts since a
 change) run with the lazy builtin ``map`` too."""
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -93,3 +94,22 @@ def test_the_pool_gives_its_learners_the_score_threads():
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="--job-threads"):
             LearnerPool(None, recluster="inline", job_threads=bad)
+
+
+@pytest.mark.skipif(not hasattr(os, "getpriority"), reason="per-thread nice values: Linux")
+def test_job_threads_run_below_the_receive_path():
+    """The re-clustering thread and the score threads are niced (10), the caller is not."""
+    import threading
+
+    def nice() -> int:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    mine = nice()
+    pool = LearnerPool(None, recluster="thread", job_threads=2)
+    try:
+        job = pool.executor.submit(nice).result(timeout=30)
+        score = pool.scorer.submit(nice).result(timeout=30)
+    finally:
+        pool.close()
+    assert nice() == mine
+    assert job >= max(10, mine) and score >= max(10, mine)
