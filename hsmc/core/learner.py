@@ -279,8 +279,10 @@ class Learner(Recall, Snapshots, FastBlock):
 
     def _end_block(self) -> None:
         """Block boundary: prototype updates and the statistics frozen for the next block."""
-        block_x = np.vstack(self._block_x)
-        moved = self.protos.update(block_x, np.concatenate(self._block_s))
+        one = len(self._block_x) == 1  # a block of one batch (the usual): no copies
+        block_x = self._block_x[0] if one else np.vstack(self._block_x)
+        moved = self.protos.update(block_x,
+                                   self._block_s[0] if one else np.concatenate(self._block_s))
         if moved:
             self._relocate(moved, block_x[-1])
         self._block_x, self._block_s = [], []
