@@ -25,7 +25,7 @@ from hsmc.sim import WallWorld, preset
 
 __all__ = ["profile_job", "main"]
 
-STAGES = {  # stage -> (module file suffix, function names)
+STAGES = {  # stage -> (module file suffix, function names), or several such pairs
     "spectral embedding (eigsh)": ("core/spectral.py", ("embed",)),
     "NJW labels (cluster_qr + k-means)": ("core/spectral.py", ("njw_labels",)),
     "held-out scores (all candidates)": ("core/heldout.py", ("_score",)),
@@ -33,8 +33,10 @@ STAGES = {  # stage -> (module file suffix, function names)
     "EM fits (all, incl. held-out)": ("core/contexts.py", ("fit_models",)),
     "  leave-one-out factors": ("core/contexts.py", ("loo_factors",)),
     "  forward-backward": ("core/recursion.py", ("forward", "backward", "forward_mixes")),
-    "  posteriors and M-step": ("core/em_kernels.py",
-                                ("posterior_step", "posterior_follow", "estimate_step")),
+    "  posteriors and M-step": (("core/em_kernels.py",
+                                 ("posterior_step", "posterior_follow", "estimate_step")),
+                                ("core/cell_kernels.py", ("estimate_cells",))),
+    "    of which at scores' cells": ("core/cell_kernels.py", ("estimate_cells",)),
     "meta-state levels": ("core/hierarchy.py", ("meta_levels",)),
     "id matching (Hungarian)": ("core/tracker.py", ("match_ids",)),
 }
@@ -42,9 +44,10 @@ STAGES = {  # stage -> (module file suffix, function names)
 
 def _stage_times(stats: pstats.Stats) -> dict[str, float]:
     out = {}
-    for stage, (suffix, names) in STAGES.items():
+    for stage, spec in STAGES.items():
+        parts = spec if isinstance(spec[0], tuple) else (spec,)  # one or more (file, names)
         out[stage] = sum(v[3] for (f, _, n), v in stats.stats.items()
-                         if f.endswith(suffix) and n in names)
+                         for suffix, names in parts if f.endswith(suffix) and n in names)
     return out
 
 

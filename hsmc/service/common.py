@@ -100,12 +100,13 @@ def _warm(_: int = 0) -> int:
     return os.getpid()
 
 
-def _job_thread_init() -> None:
-    """A re-clustering thread, and a thread scoring a job's candidates, runs at a lower
-    CPU priority than the receive path (Linux: the nice value is per thread), so a job
-    using every core still leaves the samples their turn: on 2 cores, with the job's own
-    thread at the receive path's priority, the 1 kHz samples that arrived during a job
-    waited up to 20-60 ms for a core (README, Speed)."""
+def _score_thread_init() -> None:
+    """A thread scoring a job's candidates runs at a lower CPU priority than the receive
+    path (Linux: the nice value is per thread), so a job using every core still leaves
+    the samples their turn. The job's own thread is not lowered: it is the job's
+    critical path, and a job that finishes later stalls the stream at its deadline
+    (niced too, the 1 kHz p99 after sample 2 000 read 138-227 ms against 30-117 ms,
+    README, Speed)."""
     import threading
 
     try:
@@ -131,13 +132,12 @@ class LearnerPool:
         self.scorer: ThreadPoolExecutor | None = None  # a job's candidates, in parallel
         if job_threads > 1 and recluster != "process":  # (a pool's map cannot be pickled)
             self.scorer = ThreadPoolExecutor(job_threads, thread_name_prefix="recluster-score",
-                                             initializer=_job_thread_init)
+                                             initializer=_score_thread_init)
         self.job_map = self.scorer.map if self.scorer is not None else None
         if recluster == "thread":
             import sys
 
-            self.executor = ThreadPoolExecutor(workers, thread_name_prefix="recluster",
-                                               initializer=_job_thread_init)
+            self.executor = ThreadPoolExecutor(workers, thread_name_prefix="recluster")
             # A re-clustering thread keeps the GIL for up to the switch interval (5 ms by
             # default) each time it gets it; a short interval bounds the wait of the
             # receive path to a fraction of a millisecond at a small cost to the job.

@@ -97,8 +97,9 @@ def test_the_pool_gives_its_learners_the_score_threads():
 
 
 @pytest.mark.skipif(not hasattr(os, "getpriority"), reason="per-thread nice values: Linux")
-def test_job_threads_run_below_the_receive_path():
-    """The re-clustering thread and the score threads are niced (10), the caller is not."""
+def test_score_threads_run_below_the_receive_path():
+    """The score threads are niced (10); the job's own thread, its critical path, and the
+    caller are not."""
     import threading
 
     def nice() -> int:
@@ -111,5 +112,5 @@ def test_job_threads_run_below_the_receive_path():
         score = pool.scorer.submit(nice).result(timeout=30)
     finally:
         pool.close()
-    assert nice() == mine
-    assert job >= max(10, mine) and score >= max(10, mine)
+    assert nice() == mine and job == mine
+    assert score >= max(10, mine)
