@@ -105,7 +105,7 @@ def _score_thread_init() -> None:
     path (Linux: the nice value is per thread), so a job using every core still leaves
     the samples their turn. The job's own thread is not lowered: it is the job's
     critical path, and a job that finishes later stalls the stream at its deadline
-    (niced too, the 1 kHz p99 after sample 2 000 read 138-227 ms against 30-117 ms,
+    (niced too, the 1 kHz p99 after sample 2 000 read 138-227 ms against 12-140 ms,
     README, Speed)."""
     import threading
 
