@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .em_kernels import m_step_sums
 from .jit import COMPILED, njit
-from .np_sums import outer_sums, plane_sum
-from .pooling import pool_row, row_pairs, scatter_rows
+from .np_sums import plane_sum
+from .pooling import pool_row, row_pairs
 
 __all__ = ["COMPILED", "estimate_cells"]
 
@@ -32,18 +33,12 @@ __all__ = ["COMPILED", "estimate_cells"]
 def _k_estimate_cells(pair, cur, n_pairs, glob, stay_resp, occ_resp, has_nb, pair_cell,
                       first, ptr, idx, val, entry_prior, trans_prior, nb_prior, cells,
                       trans):  # pragma: no cover - compiled
-    # _k_estimate_step (commands == 1) at ``cells`` (sorted flat i * P + j) only: writes
+    # em_kernels._k_estimate_step (commands == 1) at ``cells`` (sorted flat i * P + j) only: writes
     # trans[i, j, :] there and returns entry (P, k)
     k = stay_resp.shape[1]
     p = len(glob)
-    pair_sum, occ = np.zeros((n_pairs, k)), np.zeros((p, k))
-    scatter_rows(pair, stay_resp, pair_sum)
-    scatter_rows(cur, occ_resp, occ)
-    occ_tot = outer_sums(occ.reshape(1, p, k))[0]
-    entry = np.empty((p, k))
-    for j in range(p):
-        for c in range(k):
-            entry[j, c] = (occ[j, c] + entry_prior * glob[j]) / (occ_tot[c] + entry_prior)
+    pair_sum, entry = m_step_sums(pair, cur, n_pairs, glob, stay_resp, occ_resp,
+                                  entry_prior)
     col = pair_cell % p
     cnt, back, pool = np.empty((p, k)), np.empty((p, k)), np.empty((p, k))
     rows, norm, pool_rows = np.empty(k), np.empty(k), np.empty(k)

@@ -228,18 +228,13 @@ def estimate_models(
         raise ValueError("estimate_models: a succession matrix (follow) needs neighbours, "
                          "which tell a jump from a local move")
     w = np.asarray(weights, dtype=float)
-    if (cells is not None and index is not None and compiled and COMPILED and len(cur) > 0
-            and commands == 1):
-        out = work.counts if work is not None else np.empty((n_states, n_states, len(w)))
-        trans, entry = estimate_cells(index, stay_resp, occ_resp, cells, out,
-                                      trans_prior=trans_prior, entry_prior=entry_prior,
-                                      nb_prior=nb_prior)
-        return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
-                             switch=float(switch), commands=1, follow=follow,
-                             near=None if follow is None else neighbours)
     if index is not None and compiled and COMPILED and len(cur) > 0:
-        trans, entry = estimate_step(index, stay_resp, occ_resp, trans_prior=trans_prior,
-                                     entry_prior=entry_prior, nb_prior=nb_prior, work=work)
+        priors = {"trans_prior": trans_prior, "entry_prior": entry_prior, "nb_prior": nb_prior}
+        if cells is not None and commands == 1:  # a score's: only the cells it reads
+            out = work.counts if work is not None else np.empty((n_states, n_states, len(w)))
+            trans, entry = estimate_cells(index, stay_resp, occ_resp, cells, out, **priors)
+        else:
+            trans, entry = estimate_step(index, stay_resp, occ_resp, work=work, **priors)
         return ContextModels(trans=trans, entry=entry, weights=w / w.sum(),
                              switch=float(switch), commands=int(commands), follow=follow,
                              near=None if follow is None else neighbours)

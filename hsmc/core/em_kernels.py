@@ -168,26 +168,38 @@ def _k_posterior(alpha, logz, beta, a0, stay, sw, follows, flat, route, mix, gam
 
 
 @njit(cache=True, nogil=True)
-def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
-                  has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, entry_prior,
-                  trans_prior, nb_prior, counts3, back, pooled):  # pragma: no cover
-    # contexts.estimate_models (compiled): the same sums in numpy's order. ``counts3``,
-    # ``back``, ``pooled`` (n_rows, P, k): its scratch arrays (a fit's workspace)
-    n, k = stay_resp.shape
+def m_step_sums(pair, cur, n_pairs, glob, stay_resp, occ_resp,
+                entry_prior):  # pragma: no cover - compiled
+    # what every M-step starts from: the soft counts by pair (n_pairs, k) and the entry
+    # (P, k), each context's occupancy backed off to the global one (contexts._entry)
+    k = stay_resp.shape[1]
     p = len(glob)
     pair_sum, occ = np.zeros((n_pairs, k)), np.zeros((p, k))
     scatter_rows(pair, stay_resp, pair_sum)
     scatter_rows(cur, occ_resp, occ)
-    counts3[:] = 0.0
-    counts = counts3.reshape(n_rows * p, k)
-    for q in range(n_pairs):
-        for c in range(k):
-            counts[pair_cell[q], c] = pair_sum[q, c]
     occ_tot = outer_sums(occ.reshape(1, p, k))[0]
     entry = np.empty((p, k))
     for j in range(p):
         for c in range(k):
             entry[j, c] = (occ[j, c] + entry_prior * glob[j]) / (occ_tot[c] + entry_prior)
+    return pair_sum, entry
+
+
+@njit(cache=True, nogil=True)
+def _k_estimate_step(pair, prev, cur, n_pairs, n_rows, glob, commands, stay_resp, occ_resp,
+                  has_nb, pair_cell, ptr, idx, val, t_ptr, t_row, t_val, entry_prior,
+                  trans_prior, nb_prior, counts3, back, pooled):  # pragma: no cover
+    # contexts.estimate_models (compiled): the same sums in numpy's order. ``counts3``,
+    # ``back``, ``pooled`` (n_rows, P, k): its scratch arrays (a fit's workspace)
+    k = stay_resp.shape[1]
+    p = len(glob)
+    pair_sum, entry = m_step_sums(pair, cur, n_pairs, glob, stay_resp, occ_resp,
+                                  entry_prior)
+    counts3[:] = 0.0
+    counts = counts3.reshape(n_rows * p, k)
+    for q in range(n_pairs):
+        for c in range(k):
+            counts[pair_cell[q], c] = pair_sum[q, c]
     rows = outer_sums(counts3)
     if commands > 1:
         for i in range(n_rows):
