@@ -37,9 +37,12 @@ from hsmc.core.spectral import spectral_partition
 from hsmc.evaluation.metrics import adjusted_rand
 from hsmc.sim import WallWorld, preset
 
+from .job_clock import JobClock, job_bound
+
 __all__ = ["run_bench", "main"]
 
 JOB_THREADS = 2  # threads scoring one job's candidates in the threaded rows
+AMORTIZED_TARGET = 200_000  # samples/s, issue 10's amortized row (60 000 steps)
 
 
 def _planted(n_blocks: int, size: int, p_in: float, degree: int, seed: int):
@@ -102,17 +105,23 @@ def run_bench(steps: int = 60000, batch: int = 100, sklearn: bool = True,
         _feed(Learner(first_recluster=500), warm, 0, 3000, batch)
         # amortized: a whole run with its re-clusterings
         say(f"amortized run ({steps} steps of {scenario})")
-        full = Learner()
+        clock = JobClock()
+        full = Learner(executor=clock)
         dt = _feed(full, chunk, 0, steps, batch)
         out["amortized_samples_per_s"] = steps / dt
         out["reclusterings"] = full.version
+        out.update({f"amortized_{k}": v for k, v in
+                    job_bound(steps, dt, clock, AMORTIZED_TARGET).items()})
         # the same run, each job's candidates scored on JOB_THREADS threads (the service's
         # default --job-threads): the same estimates, the job spread over the cores
         say(f"amortized run, candidates on {JOB_THREADS} threads")
         with ThreadPoolExecutor(JOB_THREADS) as pool:
-            threaded = Learner(job_map=pool.map)
+            clock = JobClock()
+            threaded = Learner(executor=clock, job_map=pool.map)
             dt = _feed(threaded, chunk, 0, steps, batch)
         out["amortized_threads_samples_per_s"] = steps / dt
+        out["amortized_threads_job_share"] = job_bound(steps, dt, clock,
+                                                       AMORTIZED_TARGET)["job_share"]
         out["threads_same_estimates"] = bool(
             np.array_equal(threaded.alpha, full.alpha)
             and np.array_equal(threaded.partition.labels, full.partition.labels))
@@ -196,7 +205,9 @@ def run_long() -> dict:
                          text=True, check=True)
     r = json.loads(res.stdout.strip().splitlines()[-1])
     pts = {c["samples"]: c["rss_mib"] for c in r["checkpoints"]}
+    bound = r.get("job_bound") or {}
     return {"amortized_1m_samples_per_s": r["amortized_samples_per_s"],
+            **{f"amortized_1m_{k}": v for k, v in bound.items()},
             "rss_200k_mib": pts.get(200_000), "rss_2m_mib": pts.get(2_000_000),
             "rss_growth": r["growth"], "rss_max_over_first": r["max_over_first"],
             "long_runtime_s": round(time.perf_counter() - t0, 1)}
@@ -218,10 +229,22 @@ ROWS = [  # issue 10's table: (what, key, unit, target test, target text)
      lambda v: v <= 0.1, "<= 0.1 s"),
     ("learn_many amortized, 60 000 steps of 3x2, batches of 100", "amortized_samples_per_s",
      "/s", lambda v: v >= 200_000, ">= 200 000 /s"),
+    ("  of it in its re-clustering jobs (a chain: each starts from the last)",
+     "amortized_job_share", "%", None, "(no target: what bounds the row)"),
+    ("  the same run with its jobs free (the rest of the run alone)",
+     "amortized_without_jobs_samples_per_s", "/s", None, "(no target: the row's ceiling)"),
+    ("  mean job time the target leaves (the rest of the run as it is)",
+     "amortized_job_budget_s", "s", None, "(no target: against the job rows above)"),
     (f"  same, candidates on {JOB_THREADS} threads (same estimates)",
      "amortized_threads_samples_per_s", "/s", lambda v: v >= 200_000, ">= 200 000 /s"),
     ("learn_many amortized over 1 000 000 samples (translate5-return)",
      "amortized_1m_samples_per_s", "/s", lambda v: v >= 300_000, ">= 300 000 /s"),
+    ("  of it in its re-clustering jobs", "amortized_1m_job_share", "%", None,
+     "(no target: what bounds the row)"),
+    ("  the same run with its jobs free", "amortized_1m_without_jobs_samples_per_s", "/s",
+     None, "(no target: the row's ceiling)"),
+    ("  mean job time the target leaves", "amortized_1m_job_budget_s", "s", None,
+     "(no target: against the job rows above)"),
     ("between re-clusterings (translate5, best of 3)", "ingest_samples_per_s", "/s",
      lambda v: v >= 800_000, ">= 800 000 /s"),
     ("  the same per CPU-second of this process (the shared machine's load aside)",
@@ -241,10 +264,14 @@ def table(res: dict) -> str:
         if v is None:
             lines.append(f"{what:66s} {'(--long)':>14s}  {target}")
             continue
-        shown = f"{v:,.0f} {unit}" if unit == "/s" else (f"{v:.3f} {unit}" if unit else
-                                                          f"{v:+.1%}")
+        shown = (f"{v:,.0f} {unit}" if unit == "/s" else f"{v:.1%}" if unit == "%"
+                 else f"{v:.3f} {unit}" if unit else f"{v:+.1%}")
         verdict = "" if ok is None else ("  met" if ok(v) else "  MISSED")
         lines.append(f"{what:66s} {shown:>14s}  {target}{verdict}")
+    for key, what in (("amortized_job_kinds", "  the 60 000-step run's"),
+                      ("amortized_1m_job_kinds", "  the 1 000 000-sample run's")):
+        if res.get(key):
+            lines.append(f"{what:66s} {res[key]}")
     if res.get("rss_200k_mib") is not None:
         lines.append(f"{'  RSS at 200 000 / 2 000 000 samples':66s} "
                      f"{res['rss_200k_mib']:.0f} / {res['rss_2m_mib']:.0f} MiB")

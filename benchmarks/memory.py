@@ -4,7 +4,9 @@ Feeds translate5-return (walls that leave and come back) looped, in batches of 1
 prints the resident set size (VmRSS) at checkpoints; the learner's window, context memory
 and id tables are all bounded, so RSS should be flat after the first window. The same run
 gives the amortized rate over the first ``--rate-at`` samples (re-clusterings inline, one
-BLAS thread): ``benchmarks.library --long`` runs it in a fresh process for both rows.
+BLAS thread), with its re-clustering jobs' share of that time
+(:mod:`benchmarks.job_clock`): ``benchmarks.library --long`` runs it in a fresh process
+for both rows.
 """
 
 from __future__ import annotations
@@ -20,7 +22,11 @@ from threadpoolctl import threadpool_limits
 from hsmc import Learner
 from hsmc.sim import WallWorld, preset
 
+from .job_clock import JobClock, job_bound
+
 __all__ = ["rss_mib", "main"]
+
+RATE_TARGET = 300_000  # samples/s, issue 10's row over 1 000 000 samples
 
 
 def rss_mib() -> float:
@@ -45,10 +51,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace, chunk) -> int:
-    lr = Learner()
+    clock = JobClock()
+    lr = Learner(executor=clock)
     out = []
     n = 0
-    rate = None
+    rate = bound = None
     t0 = time.perf_counter()
     while n < args.samples:
         for i in range(0, len(chunk), 100):
@@ -56,7 +63,8 @@ def _run(args: argparse.Namespace, chunk) -> int:
             lr.pop_events()
             n += 100
             if n == args.rate_at:
-                rate = n / (time.perf_counter() - t0)
+                wall = time.perf_counter() - t0
+                rate, bound = n / wall, job_bound(n, wall, clock, RATE_TARGET)
             if n % args.every == 0:
                 out.append({"samples": n, "rss_mib": round(rss_mib(), 1),
                             "remembered": len(lr.memory.ids)})
@@ -64,7 +72,7 @@ def _run(args: argparse.Namespace, chunk) -> int:
             if n >= args.samples:
                 break
     first, last = out[0]["rss_mib"], out[-1]["rss_mib"]
-    print(json.dumps({"checkpoints": out, "amortized_samples_per_s": rate,
+    print(json.dumps({"checkpoints": out, "amortized_samples_per_s": rate, "job_bound": bound,
                       "rate_at": args.rate_at, "growth": round(last / first - 1.0, 4),
                       "max_over_first": round(max(o["rss_mib"] for o in out) / first - 1, 4),
                       "mean_abs_dev": float(np.mean([abs(o["rss_mib"] - first) for o in out]))}))
