@@ -22,12 +22,12 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.cluster.vq import kmeans2
 
 from .jit import COMPILED, njit
 from .kernels import block_update
 from .np_sums import row_sum
 from .scaling import CLIP, FeatureScale
+from .seeding import kmeans
 
 __all__ = ["Prototypes", "nearest"]
 
@@ -154,7 +154,7 @@ class Prototypes:
         k = min(self.n, len(np.unique(z, axis=0)))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cent, lab = kmeans2(z, k, minit="++", seed=self.seed, iter=20)
+            cent, lab = kmeans(z, k, seed=self.seed, n_iter=20)
         if k < self.n:  # too few distinct samples: duplicate, they split later
             cent = np.vstack([cent, cent[np.arange(self.n - k) % k]])
         self.centers = cent * self.scale + self.mean

@@ -19,7 +19,8 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.cluster.vq import kmeans2
+
+from .seeding import kmeans
 
 __all__ = ["LENGTH", "segment_features", "segment_labels"]
 
@@ -63,7 +64,7 @@ def segment_labels(features: np.ndarray, n: int, k: int, *, length: int = LENGTH
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # "one of the clusters is empty": labels are re-dense
         for r in range(4):
-            cent, lab = kmeans2(features, k, minit="++", seed=seed + r, iter=30)
+            cent, lab = kmeans(features, k, seed=seed + r, n_iter=30)
             cost = float(((features - cent[lab]) ** 2).sum())
             if cost < best_cost:
                 best, best_cost = lab, cost

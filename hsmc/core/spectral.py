@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.cluster.vq import kmeans2
 from scipy.linalg import qr, svd
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import eigsh
+
+from .seeding import kmeans, lloyd
 
 __all__ = ["Embedding", "embed", "choose_k", "njw_labels", "spectral_partition"]
 
@@ -87,19 +88,6 @@ def cluster_qr(v: np.ndarray) -> np.ndarray:
     return np.abs(v @ (ut @ vt.conj())).argmax(axis=1)
 
 
-def _kmeans_from(v: np.ndarray, centroids: np.ndarray, n_iter: int):
-    """``kmeans2(v, centroids, minit="matrix", iter=n_iter)``, stopped once the labels
-    repeat: the centroids of the same labels are the same bits, so every later
-    iteration would return the same centroids and labels."""
-    cent, lab = kmeans2(v, centroids, minit="matrix", iter=1)
-    for _ in range(n_iter - 1):
-        cent, nxt = kmeans2(v, cent, minit="matrix", iter=1)
-        if np.array_equal(nxt, lab):
-            break
-        lab = nxt
-    return cent, lab
-
-
 def njw_labels(vectors: np.ndarray, k: int, *, seed: int = 0, n_init: int = 1) -> np.ndarray:
     """Labels of the row-normalized leading k eigenvectors: cluster_qr, polished by
     k-means from its centroids (plus ``n_init - 1`` seeded k-means++ restarts; the
@@ -115,9 +103,9 @@ def njw_labels(vectors: np.ndarray, k: int, *, seed: int = 0, n_init: int = 1) -
         warnings.simplefilter("ignore")  # an emptied cluster is handled by the restarts
         for r in range(n_init):
             if r < len(starts):
-                cent, lab = _kmeans_from(v, starts[r], 20)
+                cent, lab = lloyd(v, starts[r], 20)
             else:
-                cent, lab = kmeans2(v, k, minit="++", seed=seed + r)
+                cent, lab = kmeans(v, k, seed=seed + r)
             cost = float(((v - cent[lab]) ** 2).sum())
             if cost < best_cost:
                 best, best_cost = lab, cost

@@ -9,10 +9,10 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.cluster.vq import kmeans2
 from scipy.sparse.linalg import eigs
 
 from ..core.prototypes import nearest
+from ..core.seeding import kmeans
 from ..core.spectral import largest_component, njw_labels, symmetrize
 
 __all__ = ["paper_states", "paper_labels"]
@@ -23,7 +23,7 @@ def paper_states(x: np.ndarray, n_prototypes: int = 150, seed: int = 0) -> np.nd
     z = (x - x.mean(0)) / np.maximum(x.std(0), 1e-12)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        cent, _ = kmeans2(z, n_prototypes, minit="++", seed=seed, iter=20)
+        cent, _ = kmeans(z, n_prototypes, seed=seed, n_iter=20)
     return nearest(z, cent)
 
 

@@ -14,10 +14,10 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.cluster.vq import kmeans2
 
 from ..core.config import LearnerConfig
 from ..core.prototypes import nearest
+from ..core.seeding import kmeans
 from .metrics import carried_ari, label_trained_filter
 
 __all__ = ["joint_states", "ceiling_ari"]
@@ -33,7 +33,7 @@ def joint_states(x: np.ndarray, half: int, n_prototypes: int = 150,
     z = (x - mean) / std
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # empty clusters are re-seeded, not an error
-        cent, _ = kmeans2(z[:half], n_prototypes, minit="++", seed=seed, iter=20)
+        cent, _ = kmeans(z[:half], n_prototypes, seed=seed, n_iter=20)
     return nearest(z, cent), cent
 
 

@@ -38,24 +38,3 @@ def test_deterministic_for_a_seed():
     np.testing.assert_array_equal(a, b)
 
 
-def test_kmeans_stopped_at_repeated_labels_equals_twenty_iterations():
-    """njw_labels stops k-means once its labels repeat; that is a fixed point, so the
-    centroids and labels are kmeans2's after all twenty iterations, bit for bit."""
-    import warnings
-
-    from scipy.cluster.vq import kmeans2
-
-    from hsmc.core.spectral import _kmeans_from
-
-    rng = np.random.default_rng(0)
-    for _ in range(40):
-        k, n = int(rng.integers(2, 12)), int(rng.integers(50, 2000))
-        v = rng.standard_normal((n, k))
-        v /= np.linalg.norm(v, axis=1, keepdims=True)
-        start = v[rng.choice(n, k, replace=False)]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ref = kmeans2(v, start, minit="matrix", iter=20)
-            got = _kmeans_from(v, start, 20)
-        np.testing.assert_array_equal(got[0], ref[0])
-        np.testing.assert_array_equal(got[1], ref[1])
