@@ -108,8 +108,19 @@ def _varint(v: int) -> bytes:
             return bytes(out)
 
 
+_TAG = {(number, wtype): _varint(number << 3 | wtype)
+        for fields in FIELDS.values() for _, number, _, _ in fields for wtype in (0, 2)}
+_SHORT = [bytes((i,)) for i in range(0x80)]  # lengths under 128: one byte, precomputed
+
+
+def _length(n: int) -> bytes:
+    return _SHORT[n] if n < 0x80 else _varint(n)
+
+
 def encode_fields(msg: str, values: dict[str, Any]) -> bytes:
-    """Serialize ``values`` (arrays for repeated fields, ints/str for scalars) as ``msg``."""
+    """Serialize ``values`` (arrays for repeated fields, ints/str for scalars) as ``msg``.
+    Tags come from a table: a single sample's estimate is eight fields, and building each
+    tag's varint anew was a third of its encoding time."""
     parts: list[bytes] = []
     for name, number, typ, repeated in FIELDS[msg]:
         v = values.get(name)
@@ -118,17 +129,17 @@ def encode_fields(msg: str, values: dict[str, Any]) -> bytes:
         if repeated:
             raw = np.ascontiguousarray(v, dtype=_DTYPE[typ]).tobytes()
             if raw:
-                parts += [_varint(number << 3 | 2), _varint(len(raw)), raw]
+                parts += [_TAG[number, 2], _length(len(raw)), raw]
         elif typ == _D.TYPE_STRING:
             raw = str(v).encode()
             if raw:
-                parts += [_varint(number << 3 | 2), _varint(len(raw)), raw]
+                parts += [_TAG[number, 2], _length(len(raw)), raw]
         elif typ == _D.TYPE_SINT64:
             iv = int(v)
             if iv:
-                parts += [_varint(number << 3), _varint((iv << 1) ^ (iv >> 63))]
+                parts += [_TAG[number, 0], _varint((iv << 1) ^ (iv >> 63))]
         elif int(v):
-            parts += [_varint(number << 3), _varint(int(v))]
+            parts += [_TAG[number, 0], _varint(int(v))]
     return b"".join(parts)
 
 
@@ -145,17 +156,29 @@ def _read_varint(buf: bytes, pos: int) -> tuple[int, int]:
         shift += 7
 
 
+_BY_NUMBER = {msg: {f[1]: f for f in fields} for msg, fields in FIELDS.items()}
+
+
 def _fast_decode(msg: str, buf: bytes) -> dict[str, Any] | None:
-    """Decode what ``encode_fields`` writes; None when the bytes use another (valid) layout."""
-    by_number = {f[1]: f for f in FIELDS[msg]}
+    """Decode what ``encode_fields`` writes; None when the bytes use another (valid) layout.
+    Keys and short lengths are one byte each: read in line, the rest by ``_read_varint``
+    (a single sample's message is 14 varints, most of its decoding time)."""
+    by_number = _BY_NUMBER[msg]
     out: dict[str, Any] = {}
     pos, n = 0, len(buf)
     while pos < n:
-        key, pos = _read_varint(buf, pos)
+        key = buf[pos]
+        if key < 0x80:
+            pos += 1
+        else:
+            key, pos = _read_varint(buf, pos)
         number, wtype = key >> 3, key & 7
         field = by_number.get(number)
         if wtype == 2:
-            length, pos = _read_varint(buf, pos)
+            if pos < n and buf[pos] < 0x80:
+                length, pos = buf[pos], pos + 1
+            else:
+                length, pos = _read_varint(buf, pos)
             if pos + length > n:
                 raise ValueError("truncated protobuf field")
             chunk = buf[pos : pos + length]
@@ -172,7 +195,10 @@ def _fast_decode(msg: str, buf: bytes) -> dict[str, Any] | None:
             else:
                 return None
         elif wtype == 0:
-            v, pos = _read_varint(buf, pos)
+            if pos < n and buf[pos] < 0x80:
+                v, pos = buf[pos], pos + 1
+            else:
+                v, pos = _read_varint(buf, pos)
             if field is None:
                 continue
             if field[3]:

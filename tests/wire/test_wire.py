@@ -230,3 +230,37 @@ def test_motor_kind_is_declared_round_trips_and_is_checked(enc, n):
     bad = dataclasses.replace(_batch(n), motor_kind="torque")
     with pytest.raises(ValueError, match="motor_kind"):
         wire.decode_samples(wire.encode_samples(bad, enc), enc)
+
+
+@pytest.mark.parametrize("n", [1, 200])  # a single sample is checked in Python, a batch by numpy
+def test_out_of_range_values_are_refused_at_every_size(n: int) -> None:
+    def refused(batch: SampleBatch, what: str) -> None:
+        raw = wire.encode_samples(batch, wire.SAMPLES_PROTOBUF)
+        with pytest.raises(ValueError, match=what):
+            wire.decode_samples(raw, wire.SAMPLES_PROTOBUF)
+
+    b = _batch(n, dm=2, ds=3)
+    for field, bad in (("motor", np.inf), ("sensor", -np.inf), ("t", np.nan)):
+        arr = getattr(b, field).copy()
+        arr.flat[-1] = bad
+        refused(SampleBatch(**{**vars(b), field: arr}), f"field '{field}': non-finite")
+    for seq in (-1, 2**53):
+        arr = b.seq.copy()
+        arr[-1] = seq
+        refused(SampleBatch(**{**vars(b), "seq": arr}), "field 'seq'")
+    out = wire.decode_samples(wire.encode_samples(b, wire.SAMPLES_PROTOBUF), wire.SAMPLES_PROTOBUF)
+    np.testing.assert_array_equal(out.sensor, b.sensor)
+
+
+@pytest.mark.parametrize("n", [1, 3, 40])  # array lengths under and over 128 bytes
+def test_estimates_match_the_runtime(n: int) -> None:
+    """The encoder's table of tags and one-byte lengths writes what the runtime writes."""
+    b, est = _batch(n), _est(n)
+    ours = wire.encode_estimates(b, est, wire.ESTIMATES_PROTOBUF)
+    cls = wire.message_class("hsmc.EstimateBatch")
+    ref = cls(seq=b.seq.tolist(), t=b.t.tolist(), state=est.states.tolist(), n_levels=2,
+              contexts=est.contexts.ravel().tolist(), context_ids=est.context_ids.tolist(),
+              posterior=est.posterior.ravel().tolist(), surprise=est.surprise.tolist())
+    assert ours == ref.SerializeToString()
+    back = wire.decode_estimates(ours, wire.ESTIMATES_PROTOBUF)
+    np.testing.assert_array_equal(back["posterior"].reshape(n, 2), est.posterior)
