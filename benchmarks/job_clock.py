@@ -9,6 +9,7 @@ its jobs' time into the rows that say how far a target is from the jobs alone.
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -18,17 +19,17 @@ from hsmc.core.learner import InlineExecutor
 __all__ = ["JobClock", "job_bound"]
 
 
-def _kind(args: tuple, kw: dict) -> str:
-    """The job's kind, from the arguments ``Learner._submit`` gives ``recluster``
-    (states, n_states, config, k_hint, prev_models, neighbours, recent, steady)."""
-    k_hint, recent, steady = args[3], args[6], args[7]
-    if steady:
+def _kind(fn, args: tuple, kw: dict) -> str:
+    """The job's kind, from the arguments ``Learner._submit`` gives ``fn`` (``recluster``),
+    bound to its signature by name."""
+    given = inspect.signature(fn).bind(*args, **kw).arguments
+    if given.get("steady"):
         return "steady"
-    if recent is not None:
+    if given.get("recent") is not None:
         return "change"
-    if kw.get("narrow"):
+    if given.get("narrow"):
         return "narrow"
-    return "cold" if k_hint is None else "full"
+    return "cold" if given.get("k_hint") is None else "full"
 
 
 @dataclass
@@ -42,7 +43,7 @@ class JobClock(InlineExecutor):
         t0 = time.perf_counter()
         done = super().submit(fn, *args, **kw)
         self.seconds.append(time.perf_counter() - t0)
-        self.kinds.append(_kind(args, kw))
+        self.kinds.append(_kind(fn, args, kw))
         return done
 
     def summary(self) -> str:

@@ -3,11 +3,13 @@ state changes."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .jit import COMPILED, njit
 
-__all__ = ["check_batch"]
+__all__ = ["all_finite", "check_batch"]
 
 
 def _as_matrix(name: str, a) -> np.ndarray:
@@ -22,7 +24,7 @@ def _as_matrix(name: str, a) -> np.ndarray:
         raise ValueError(f"{name}: expected a 2-D array (n, dim), got shape {m.shape}")
     if m.shape[1] < 1:
         raise ValueError(f"{name}: dimension must be >= 1")
-    if not _finite(m):
+    if not all_finite(m):
         bad = int((~np.isfinite(m)).any(axis=1).argmax())
         raise ValueError(f"{name}: non-finite value (NaN or inf) in row {bad}")
     return m
@@ -38,9 +40,17 @@ def _all_finite(m):  # pragma: no cover - compiled
     return True
 
 
-def _finite(m: np.ndarray) -> bool:
-    """Whether every value is finite: one compiled pass (every batch asks), or numpy's."""
-    if COMPILED and m.size:
+SMALL = 64  # values checked in Python: a numpy call costs four times as much on one sample
+
+
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every value of ``a`` is finite. Every batch asks, and every wire message
+    (``hsmc.wire``: a fleet's are single samples, 10 000 a second): a few values through
+    ``math``, a float64 array in one compiled pass, anything else by numpy."""
+    if a.size <= SMALL:
+        return all(map(math.isfinite, a.ravel().tolist()))
+    m = a if a.ndim == 2 else a.reshape(1, -1)
+    if COMPILED and m.dtype == np.float64:
         return bool(_all_finite(m))
     return bool(np.isfinite(m).all())
 

@@ -29,3 +29,9 @@ def warm_kernels() -> None:
     learner = Learner(LearnerConfig())
     for i in range(0, WARM_SAMPLES, 100):
         learner.learn_many(heading[i:i + 100], reading[i:i + 100])
+    # and as the service passes them on: read-only views of a message's bytes, which numba
+    # types apart (``hsmc.wire`` checks its own arrays with the same kernel)
+    for a in range(0, 200, 100):
+        motor, sensor = (np.frombuffer(x[a:a + 100].tobytes()).reshape(100, -1)
+                         for x in (heading, reading))
+        learner.learn_many(motor, sensor)

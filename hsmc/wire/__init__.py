@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numpy as np
 
+from ..core.validate import SMALL, all_finite
 from ..types import SampleBatch, TruthBatch
 from . import json_codec
 from .encodings import (
@@ -85,7 +85,6 @@ def _guard(fn: _F) -> _F:
     return wrapper  # type: ignore[return-value]
 
 
-SMALL = 64  # values an array may hold to be checked in Python: a numpy call costs more
 
 
 def _check_seq_range(seq: np.ndarray) -> None:
@@ -94,14 +93,6 @@ def _check_seq_range(seq: np.ndarray) -> None:
     lo, hi = (min(v := seq.tolist()), max(v)) if len(seq) <= SMALL else (seq.min(), seq.max())
     if int(lo) < 0 or int(hi) > SEQ_MAX:
         raise ValueError("field 'seq': expected integers in 0..2^53-1")
-
-
-def _all_finite(arr: np.ndarray) -> bool:
-    """No NaN or infinity in ``arr``; a single sample's few values through ``math`` (a
-    fleet's messages are single samples, 10 000 a second)."""
-    if arr.size <= SMALL:
-        return all(map(math.isfinite, arr.ravel().tolist()))
-    return bool(np.isfinite(arr).all())
 
 
 def _is_json(payload: bytes, encoding: str, message: str) -> bool:
@@ -115,7 +106,7 @@ def _is_json(payload: bytes, encoding: str, message: str) -> bool:
 def _check_rows(arr: np.ndarray, name: str) -> None:
     if arr.shape[1] < 1 or arr.shape[1] > MAX_DIM:
         raise ValueError(f"field {name!r}: dimension {arr.shape[1]} outside 1..{MAX_DIM}")
-    if not _all_finite(arr):
+    if not all_finite(arr):
         raise ValueError(f"field {name!r}: non-finite value")
 
 
@@ -148,7 +139,7 @@ def decode_samples(payload: bytes, encoding: str) -> SampleBatch:
     _check_seq_range(seq)
     _check_rows(motor, "motor")
     _check_rows(sensor, "sensor")
-    if not _all_finite(t):
+    if not all_finite(t):
         raise ValueError("field 't': non-finite value")
     kind = "" if kind is None else kind  # JSON null: the publisher does not say
     if kind not in MOTOR_KINDS:

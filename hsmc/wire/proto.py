@@ -144,6 +144,8 @@ def encode_fields(msg: str, values: dict[str, Any]) -> bytes:
 
 
 def _read_varint(buf: bytes, pos: int) -> tuple[int, int]:
+    if pos < len(buf) and buf[pos] < 0x80:  # one byte: every key, and lengths under 128
+        return buf[pos], pos + 1
     result = shift = 0
     while True:
         if pos >= len(buf) or shift > 63:
@@ -160,25 +162,16 @@ _BY_NUMBER = {msg: {f[1]: f for f in fields} for msg, fields in FIELDS.items()}
 
 
 def _fast_decode(msg: str, buf: bytes) -> dict[str, Any] | None:
-    """Decode what ``encode_fields`` writes; None when the bytes use another (valid) layout.
-    Keys and short lengths are one byte each: read in line, the rest by ``_read_varint``
-    (a single sample's message is 14 varints, most of its decoding time)."""
+    """Decode what ``encode_fields`` writes; None when the bytes use another (valid) layout."""
     by_number = _BY_NUMBER[msg]
     out: dict[str, Any] = {}
     pos, n = 0, len(buf)
     while pos < n:
-        key = buf[pos]
-        if key < 0x80:
-            pos += 1
-        else:
-            key, pos = _read_varint(buf, pos)
+        key, pos = _read_varint(buf, pos)
         number, wtype = key >> 3, key & 7
         field = by_number.get(number)
         if wtype == 2:
-            if pos < n and buf[pos] < 0x80:
-                length, pos = buf[pos], pos + 1
-            else:
-                length, pos = _read_varint(buf, pos)
+            length, pos = _read_varint(buf, pos)
             if pos + length > n:
                 raise ValueError("truncated protobuf field")
             chunk = buf[pos : pos + length]
@@ -195,10 +188,7 @@ def _fast_decode(msg: str, buf: bytes) -> dict[str, Any] | None:
             else:
                 return None
         elif wtype == 0:
-            if pos < n and buf[pos] < 0x80:
-                v, pos = buf[pos], pos + 1
-            else:
-                v, pos = _read_varint(buf, pos)
+            v, pos = _read_varint(buf, pos)
             if field is None:
                 continue
             if field[3]:
